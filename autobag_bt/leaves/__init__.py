@@ -1,0 +1,1 @@
+"""Leaves of the AutoBag tree: conditions and actions (importing registers them)."""

@@ -1,0 +1,258 @@
+"""The paper's numbers, in one typed place.
+
+Every default here is read from Chen et al., *AutoBag* (ICRA 2023), Method and Appendix,
+unless its docstring says "not in the paper", in which case the value is ours and the
+reason is given. Leaves, skills and backends take their defaults from :data:`PAPER`;
+a tree file overrides them per node or through its ``parameters`` block.
+
+Two inconsistencies in the paper are resolved here and recorded in ``docs/parameters.md``:
+
+* Shake amplitude is written "0.7 pi radian (40.1 deg)". 40.1 deg is 0.7 rad, and a
+  wrist swing of 0.7 pi (126 deg) a side is outside what a YuMi wrist does at 0.4 Hz,
+  so the amplitude is 0.7 rad.
+* Dilate appears twice: d = 12 cm / 0.05 N m in the primitive list and d = 10 cm /
+  0.02 N m for execution (Stage 2). AutoBag uses the execution values; the data
+  collection values are kept as :attr:`DilateParams.data_collection_distance` etc.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Decision thresholds of the AutoBag flowchart (Appendix, Experiment Details).
+
+    Attributes:
+        S1: :math:`S^{(1)}`, bag area ratio below which Stage 1 shakes to expand.
+        A1: :math:`A_{CH}^{(1)}`, normalised rim hull area for an upward opening.
+        E1: :math:`E_{CH}^{(1)}`, maximum rim hull elongation for an upward opening.
+        A2: :math:`A_{CH}^{(2)}`, normalised rim hull area for insertion.
+        E2: :math:`E_{CH}^{(2)}`, maximum rim hull elongation for insertion.
+        off_centre: Distance (m) of the bag centroid from the workspace centre beyond
+            which the bag counts as off centre and is recentred. Not in the paper, which
+            says only "when the bag is off the center"; 12 cm keeps a 50 cm bag inside
+            the 70 cm table depth.
+        handle_min_pixels: Fewest handle-class pixels for "handles visible". Not in the
+            paper; 40 px filters isolated misclassified pixels at 128 px frames.
+
+    """
+
+    S1: float = 0.55
+    A1: float = 0.15
+    E1: float = 4.5
+    A2: float = 0.45
+    E2: float = 2.88
+    off_centre: float = 0.12
+    handle_min_pixels: int = 40
+
+
+@dataclass(frozen=True)
+class RecenterParams:
+    """Recenter: grasp, lift, translate to the workspace centre, place.
+
+    Attributes:
+        lift_height: Height (m) the bag is lifted to. Not in the paper; 0.15 m clears
+            a crumpled bag off the table.
+
+    """
+
+    lift_height: float = 0.15
+
+
+@dataclass(frozen=True)
+class RotateParams:
+    """Rotate: grasp, lift, rotate the gripper by Euler angles, place.
+
+    Attributes:
+        lift_height: Height (m). Not in the paper; 0.10 m lifts the grasped part clear.
+
+    """
+
+    lift_height: float = 0.10
+
+
+@dataclass(frozen=True)
+class ShakeParams:
+    """Shake (Appendix): k_s = 3, amplitude 0.7 rad (40.1 deg), f = 0.4 Hz.
+
+    Attributes:
+        repetitions: :math:`k_s`, number of side-to-side wrist motions.
+        amplitude: :math:`\\ell`, wrist rotation amplitude (rad).
+        frequency: :math:`f` (Hz).
+        lift_height: Height (m) of the grasp point while shaking. Not in the paper;
+            0.45 m lets a 54 cm bag hang clear of the table.
+
+    """
+
+    repetitions: int = 3
+    amplitude: float = 0.7
+    frequency: float = 0.4
+    lift_height: float = 0.45
+
+
+@dataclass(frozen=True)
+class FoldParams:
+    """Fold (Appendix): d = 28 cm.
+
+    Attributes:
+        distance: :math:`d`, horizontal outward motion (m).
+        lift_height: Height (m). Not in the paper; 0.20 m.
+
+    """
+
+    distance: float = 0.28
+    lift_height: float = 0.20
+
+
+@dataclass(frozen=True)
+class CompressParams:
+    """Compress (Appendix): k_c = 4, pause 0.9 s, grasp angle alpha = pi/7.
+
+    Attributes:
+        repetitions: :math:`k_c`, number of lift-and-press motions.
+        pause: Pause (s) after every repetition to let the bag settle.
+        alpha: Gripper angle with the horizontal plane (rad).
+        lift_height: Height (m) each repetition lifts to. Not in the paper; 0.30 m.
+
+    """
+
+    repetitions: int = 4
+    pause: float = 0.9
+    alpha: float = math.pi / 7
+    lift_height: float = 0.30
+
+
+@dataclass(frozen=True)
+class FlipParams:
+    """Flip (Appendix): alpha = 45 deg; both grippers rotate 180 deg.
+
+    Attributes:
+        alpha: Gripper angle with the horizontal plane (rad).
+        rotation: Rotation of each gripper (rad).
+        lift_height: Height (m). Not in the paper; 0.30 m.
+
+    """
+
+    alpha: float = math.radians(45.0)
+    rotation: float = math.pi
+    lift_height: float = 0.30
+
+
+@dataclass(frozen=True)
+class DilateParams:
+    """Dilate (Appendix, Stage 2): theta = 0, d = 10 cm, alpha = pi/3, stop at 0.02 N m.
+
+    Attributes:
+        alpha: Gripper angle with the horizontal plane (rad).
+        theta: Direction of the spread in the image plane (rad).
+        distance: :math:`d`, distance each gripper moves (m).
+        torque_limit: Stop when the wrist torque reaches this (N m).
+        offset: Offset (m) of each gripper from the opening centre, to avoid collision
+            ("0.02 cm" in the paper, which at YuMi finger sizes can only be 2 cm).
+        data_collection_distance: d used during data collection (12 cm).
+        data_collection_torque_limit: Torque limit during data collection (0.05 N m).
+
+    """
+
+    alpha: float = math.pi / 3
+    theta: float = 0.0
+    distance: float = 0.10
+    torque_limit: float = 0.02
+    offset: float = 0.02
+    data_collection_distance: float = 0.12
+    data_collection_torque_limit: float = 0.05
+
+
+@dataclass(frozen=True)
+class PinPullParams:
+    """Pin-Pull: pin with one gripper, close the other and lift to h or a torque limit.
+
+    Attributes:
+        height: :math:`h`, pull height (m). Not in the paper; 0.15 m stretches a
+            handle without dragging the pinned side.
+        torque_limit: Pull stops at this wrist torque (N m). Not in the paper; 0.3 N m.
+
+    """
+
+    height: float = 0.15
+    torque_limit: float = 0.3
+
+
+@dataclass(frozen=True)
+class InsertParams:
+    """Insert objects: grasp each at its known pose, release over the opening.
+
+    Attributes:
+        release_height: Height (m) above the table at which an object is released.
+            Not in the paper; 0.20 m clears a standing bag's rim.
+
+    """
+
+    release_height: float = 0.20
+
+
+@dataclass(frozen=True)
+class LiftParams:
+    """Lift: raise both grippers.
+
+    Attributes:
+        height: Final gripper height (m). Not in the paper; 0.55 m lifts a 54 cm bag
+            off the table.
+
+    """
+
+    height: float = 0.55
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """Experiment protocol (Experiments: Protocol).
+
+    Attributes:
+        max_actions: :math:`T`, actions allowed before the formal lift (Recenter not
+            counted).
+        objects: Number of objects to insert (two 2 oz spray bottles).
+
+    """
+
+    max_actions: int = 15
+    objects: int = 2
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """All paper parameters, grouped by primitive."""
+
+    thresholds: Thresholds = field(default_factory=Thresholds)
+    recenter: RecenterParams = field(default_factory=RecenterParams)
+    rotate: RotateParams = field(default_factory=RotateParams)
+    shake: ShakeParams = field(default_factory=ShakeParams)
+    fold: FoldParams = field(default_factory=FoldParams)
+    compress: CompressParams = field(default_factory=CompressParams)
+    flip: FlipParams = field(default_factory=FlipParams)
+    dilate: DilateParams = field(default_factory=DilateParams)
+    pin_pull: PinPullParams = field(default_factory=PinPullParams)
+    insert: InsertParams = field(default_factory=InsertParams)
+    lift: LiftParams = field(default_factory=LiftParams)
+    protocol: Protocol = field(default_factory=Protocol)
+
+    def replace(self, group: str, **changes: float) -> Parameters:
+        """Return a copy with fields of one group changed.
+
+        Args:
+            group: Field name of the group, e.g. ``"shake"``.
+            **changes: New values for fields of that group.
+
+        Returns:
+            A new :class:`Parameters`.
+
+        """
+        return dataclasses.replace(self, **{group: dataclasses.replace(getattr(self, group), **changes)})
+
+
+PAPER = Parameters()
+"""The paper's values. Immutable: use :meth:`Parameters.replace` for variants."""
