@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import py_trees
+import py_trees.ports
 from py_trees.ports import PortInformation
 
 
@@ -262,9 +263,17 @@ def _register_builtins() -> None:
         "SuccessIsRunning",
     ):
         _builtin(simple, getattr(py_trees.decorators, simple), D)
+    for leaf, doc in (("Success", "always succeeds"), ("Failure", "always fails"), ("Running", "always runs")):
+        _builtin(leaf, getattr(py_trees.behaviours, leaf), NodeKind.LEAF, doc=f"{leaf}: {doc} (py_trees.behaviours).")
 
 
 _register_builtins()
+
+
+def _load_project_nodes() -> None:
+    """Import the modules whose classes register themselves (kept lazy: they import this one)."""
+    import autobag_bt.decorators  # noqa: F401
+    import autobag_bt.leaves  # noqa: F401
 
 
 class UnknownNodeTypeError(LookupError):
@@ -278,9 +287,7 @@ def get_node_type(name: str) -> NodeType:
         UnknownNodeTypeError: With a "did you mean" and how to list the known ones.
 
     """
-    # Importing the leaves registers them; done lazily to keep this module at the bottom.
-    import autobag_bt.leaves  # noqa: F401
-
+    _load_project_nodes()
     if name in NODE_TYPES:
         return NODE_TYPES[name]
     close = difflib.get_close_matches(name, NODE_TYPES, n=1)
@@ -290,6 +297,6 @@ def get_node_type(name: str) -> NodeType:
 
 def all_node_types() -> dict[str, NodeType]:
     """Every node type, leaves included."""
-    import autobag_bt.leaves  # noqa: F401
+    _load_project_nodes()
 
     return dict(NODE_TYPES)

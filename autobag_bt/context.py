@@ -1,0 +1,102 @@
+"""The one object every leaf reads: backend, services, parameters, current frame.
+
+A tree is set up with ``tree.setup(context=ctx)`` (py_trees passes keyword arguments
+of :meth:`py_trees.trees.BehaviourTree.setup` to every node's ``setup``). The context
+keeps the current overhead frame and derives its segmentation and metrics lazily, once
+per frame; any action that moves the robot makes the frame stale, so the next leaf that
+looks sees the new state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from autobag_bt.backend import Backend, BagCalibration, Observation
+from autobag_bt.params import PAPER, Parameters
+from autobag_bt.perception import PerceptionService, Segmentation
+from autobag_bt.skills import ActionRecord, SkillRunner
+
+if TYPE_CHECKING:
+    from autobag_bt.metrics import BagMetrics
+
+
+@dataclass
+class Context:
+    """Everything the tree's leaves may use.
+
+    Attributes:
+        backend: The robot.
+        perception: Segmentation service.
+        skills: The path to the backend (workspace-checked).
+        params: Paper parameters (defaults of leaves and skills).
+        rng: Seeded generator for sampled grasp points.
+        calibration: Metric normalisers; defaults to the backend's.
+        flags: Facts nodes report for the run log and the judge, e.g.
+            ``"budget_exhausted"``.
+    """
+
+    backend: Backend
+    perception: PerceptionService
+    skills: SkillRunner
+    params: Parameters = PAPER
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    calibration: BagCalibration | None = None
+    flags: dict[str, Any] = field(default_factory=dict)
+    _observation: Observation | None = field(default=None, init=False, repr=False)
+    _metrics: tuple[int, BagMetrics] | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.calibration is None:
+            self.calibration = self.backend.calibration
+        self.skills.on_end.append(self._invalidate)
+
+    def _invalidate(self, _record: ActionRecord) -> None:
+        self._observation = None
+
+    def invalidate(self) -> None:
+        """Forget the current frame (the next look captures a new one)."""
+        self._observation = None
+
+    def observation(self) -> Observation:
+        """The current overhead frame, captured if stale.
+
+        Raises:
+            RuntimeError: If asked while a primitive runs (the frame would show the
+                robot mid-motion, and a simulator cannot render while it steps). Trees
+                avoid this with ``memory: true`` composites above action leaves.
+        """
+        if self._observation is None:
+            active = self.skills.active
+            if active is not None:
+                raise RuntimeError(
+                    f"a new frame was asked for while {active.record.primitive.kind} ('{active.record.node}') "
+                    "runs: use memory: true on composites above action leaves"
+                )
+            self._observation = self.backend.observe(ground_truth=self.perception.needs_ground_truth)
+        return self._observation
+
+    def segmentation(self) -> Segmentation:
+        """Segmentation of the current frame (computed once per frame)."""
+        return self.perception.segment(self.observation())
+
+    def metrics(self) -> BagMetrics:
+        """S, A_CH, E_CH and geometry of the current frame (computed once per frame)."""
+        from autobag_bt.metrics import compute_metrics
+
+        seg = self.segmentation()
+        if self._metrics is None or self._metrics[0] != seg.index:
+            assert self.calibration is not None
+            self._metrics = (seg.index, compute_metrics(seg, self.calibration))
+        return self._metrics[1]
+
+    @property
+    def camera(self):  # noqa: ANN201 - CameraModel
+        """Pixel-to-table mapping of the current backend."""
+        return self.backend.camera
+
+    def metres_to_pixels(self, metres: float) -> float:
+        """Convert a table distance to pixels at the image centre."""
+        return metres / self.backend.camera.metres_per_pixel()

@@ -1,0 +1,220 @@
+"""Decorators of the AutoBag tree: the recentre guard and the action budget.
+
+* :class:`RecentreGuard` keeps the bag on the table: each time its child is about to
+  start, if the bag is off centre it first runs Recenter (Method: "When the bag is off
+  the center, perform Recenter"). Recenter is not counted by any budget.
+* :class:`ActionBudget` enforces the protocol's T = 15 actions (Experiment Protocol):
+  it counts the primitives started beneath it, Recenter excluded; once spent, no further
+  primitive is sent, the running child is halted and the decorator fails, so that a
+  selector above can go on to the formal lift.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any, ClassVar
+
+import py_trees
+from py_trees.common import Status
+from py_trees.ports import PortInformation, PortsMixin
+
+from autobag_bt import grasping
+from autobag_bt.context import Context
+from autobag_bt.leaves.base import context_from
+from autobag_bt.nodes import NodeKind, ParamInfo, register_node
+from autobag_bt.params import PAPER
+from autobag_bt.primitives import Primitive, Recenter
+from autobag_bt.skills import SkillHandle
+
+
+class _ContextDecorator(PortsMixin, py_trees.decorators.Decorator):
+    OUTPUT_PORTS: ClassVar[dict[str, PortInformation]] = {}
+
+    def __init__(self, child: py_trees.behaviour.Behaviour, name: str = "", **kwargs: Any) -> None:
+        super().__init__(name=name or type(self).__name__, child=child, **kwargs)
+        self.context: Context | None = None
+
+    def setup(self, **kwargs: Any) -> None:
+        self.context = context_from(self, kwargs)
+        if self._blackboard_client is None:
+            self.setup_ports()
+
+
+@register_node(NodeKind.DECORATOR)
+class RecentreGuard(_ContextDecorator):
+    """Before its child starts, recentre the bag if it is off centre; then run the child.
+
+    The guard looks once per start of its child (not on every tick while the child
+    runs). A failed Recenter is logged and the child runs anyway: the child's own grasp
+    selection works on wherever the bag is.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "max_offset": ParamInfo(
+            float,
+            default_value=PAPER.thresholds.off_centre,
+            minimum=0.0,
+            maximum=1.0,
+            unit="m",
+            description="Bag-centre distance from the workspace centre that triggers Recenter.",
+        ),
+        "lift_height": ParamInfo(
+            float,
+            default_value=PAPER.recenter.lift_height,
+            minimum=0.0,
+            maximum=0.7,
+            unit="m",
+            description="Recenter lift height.",
+        ),
+    }
+
+    def __init__(self, child: py_trees.behaviour.Behaviour, name: str = "", **kwargs: Any) -> None:
+        super().__init__(child=child, name=name, **kwargs)
+        self.recenter: SkillHandle | None = None
+        self.recentred = 0
+
+    def initialise(self) -> None:
+        """Start Recenter if the bag is off centre."""
+        assert self.context is not None, f"{self.name}: setup(context=...) first"
+        self.recenter = None
+        seg = self.context.segmentation()
+        offset = grasping.bag_offset(seg, self.context.camera)
+        if offset is None or offset <= self.get_input("max_offset"):
+            self.feedback_message = "bag centred" if offset is not None else "no bag in view"
+            return
+        try:
+            point = grasping.bag_centre(seg)
+        except grasping.NoGraspPointError as e:
+            self.feedback_message = f"off centre, no grasp point: {e}"
+            return
+        self.feedback_message = f"off centre by {offset * 100:.1f} cm: recentring"
+        self.recenter = self.context.skills.start(
+            Recenter(point=point, lift_height=self.get_input("lift_height")), node=self.name
+        )
+        self.recentred += 1
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        """Run Recenter to its end first (RUNNING meanwhile), then tick the child."""
+        if self.status != Status.RUNNING:
+            self.initialise()
+        if self.recenter is not None and not self.recenter.done:
+            self.status = Status.RUNNING
+            yield self
+            return
+        yield from self.decorated.tick()
+        new_status = self.update()
+        if new_status != Status.RUNNING:
+            self.stop(new_status)
+        self.status = new_status
+        yield self
+
+    def update(self) -> Status:
+        """Mirror the child."""
+        return self.decorated.status
+
+    def terminate(self, new_status: Status) -> None:
+        """Cancel a running Recenter when halted."""
+        if new_status == Status.INVALID and self.recenter is not None and not self.recenter.done:
+            self.recenter.cancel()
+
+
+@register_node(NodeKind.DECORATOR)
+class ActionBudget(_ContextDecorator):
+    """Allow at most ``max_actions`` counted primitives beneath; then halt the child and fail.
+
+    Counting starts when the decorator starts. Primitives whose type does not count
+    (Recenter) are always allowed. On exhaustion the context flag
+    ``budget_exhausted`` is set for the run log and the judge.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "max_actions": ParamInfo(
+            int,
+            default_value=PAPER.protocol.max_actions,
+            minimum=1,
+            maximum=1000,
+            description="T, actions before the formal lift (Recenter not counted).",
+        ),
+    }
+
+    def __init__(self, child: py_trees.behaviour.Behaviour, name: str = "", **kwargs: Any) -> None:
+        super().__init__(child=child, name=name, **kwargs)
+        self.spent = 0
+
+    def initialise(self) -> None:
+        """Start counting from zero."""
+        self.spent = 0
+
+    @property
+    def remaining(self) -> int:
+        """Counted primitives still allowed."""
+        return max(0, self.get_input("max_actions") - self.spent)
+
+    def describe(self) -> str:
+        """Short state for messages."""
+        return f"{self.spent}/{self.get_input('max_actions')} actions"
+
+    def allows(self, primitive: Primitive) -> bool:
+        """Whether ``primitive`` may start now."""
+        return not primitive.counts_toward_budget or self.remaining > 0
+
+    def spend(self, primitive: Primitive) -> None:
+        """Count a started primitive."""
+        if primitive.counts_toward_budget:
+            self.spent += 1
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        """Halt a child that is not mid-action once the budget is spent; otherwise tick it."""
+        if self.status != Status.RUNNING:
+            self.initialise()
+        if self.remaining == 0 and not _action_running(self.decorated):
+            self._exhaust()
+            yield self
+            return
+        yield from self.decorated.tick()
+        new_status = self.update()
+        if new_status != Status.RUNNING:
+            self.stop(new_status)
+        self.status = new_status
+        yield self
+
+    def update(self) -> Status:
+        """Mirror the child, failing when the budget refused a primitive."""
+        status = self.decorated.status
+        if status == Status.FAILURE and self.remaining == 0:
+            self._flag()
+        return status
+
+    def _exhaust(self) -> None:
+        self.feedback_message = f"budget spent ({self.describe()}): halting"
+        self._flag()
+        self.stop(Status.FAILURE)
+        self.status = Status.FAILURE
+
+    def _flag(self) -> None:
+        if self.context is not None:
+            self.context.flags["budget_exhausted"] = True
+
+
+def _action_running(node: py_trees.behaviour.Behaviour) -> bool:
+    """Whether a primitive is in flight anywhere below ``node``."""
+    from autobag_bt.leaves.base import PrimitiveAction
+
+    for n in node.iterate():
+        if n.status == Status.RUNNING:
+            if isinstance(n, PrimitiveAction) and n.handle is not None and not n.handle.done:
+                return True
+            if isinstance(n, RecentreGuard) and n.recenter is not None and not n.recenter.done:
+                return True
+    return False
+
+
+def budgets_above(node: py_trees.behaviour.Behaviour) -> list[ActionBudget]:
+    """Every :class:`ActionBudget` among ``node``'s ancestors, nearest first."""
+    out: list[ActionBudget] = []
+    parent = node.parent
+    while parent is not None:
+        if isinstance(parent, ActionBudget):
+            out.append(parent)
+        parent = parent.parent
+    return out

@@ -1,0 +1,235 @@
+"""Action leaves: one per primitive (Method, Action Primitives; Appendix).
+
+Each leaf picks its grasp points with :mod:`autobag_bt.grasping` from the current
+segmentation, as the Appendix prescribes for AutoBag execution, and builds one typed
+primitive. The ``grasp`` parameter switches to the data-collection sampling rules.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from autobag_bt import grasping
+from autobag_bt.leaves.base import PrimitiveAction
+from autobag_bt.nodes import NodeKind, ParamInfo, register_node
+from autobag_bt.params import PAPER
+from autobag_bt.primitives import (
+    Arm,
+    Compress,
+    Dilate,
+    Flip,
+    Fold,
+    InsertObjects,
+    Lift,
+    PinPull,
+    Primitive,
+    Recenter,
+    Rotate,
+    Shake,
+)
+
+P = PAPER
+
+
+def _height(default: float, doc: str = "Lift height.") -> ParamInfo:
+    return ParamInfo(float, default_value=default, minimum=0.0, maximum=0.7, unit="m", description=doc)
+
+
+def _angle(default: float, doc: str) -> ParamInfo:
+    return ParamInfo(float, default_value=default, minimum=-7.0, maximum=7.0, unit="rad", description=doc)
+
+
+def _grasp(default: str, *choices: str) -> ParamInfo:
+    return ParamInfo(
+        str, default_value=default, choices=(default, *choices), description="Grasp-point rule (Appendix)."
+    )
+
+
+@register_node(NodeKind.ACTION, name="Recenter")
+class RecenterAction(PrimitiveAction):
+    """Recenter: grasp the bag centre, lift, move it to the workspace centre. Not counted by the budget."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {"lift_height": _height(P.recenter.lift_height)}
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        seg = self.ctx.segmentation()
+        return Recenter(point=grasping.bag_centre(seg), lift_height=self.get_input("lift_height"))
+
+
+@register_node(NodeKind.ACTION, name="Rotate")
+class RotateAction(PrimitiveAction):
+    """Rotate about z at the bag centre.
+
+    ``align_minor_axis`` (Stage 2) turns the opening's minor axis onto the image's
+    horizontal axis; ``random`` (data collection) samples the grasp on the bag and gamma
+    uniformly in [-pi, pi].
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "mode": ParamInfo(str, default_value="align_minor_axis", choices=("align_minor_axis", "random")),
+        "lift_height": _height(P.rotate.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        seg, h = self.ctx.segmentation(), self.get_input("lift_height")
+        if self.get_input("mode") == "random":
+            gamma = float(self.ctx.rng.uniform(-3.141592653589793, 3.141592653589793))
+            return Rotate(point=grasping.sample_on_bag(seg, self.ctx.rng), gamma=gamma, lift_height=h)
+        gamma = grasping.rotation_to_align_minor_axis(self.ctx.metrics())
+        return Rotate(point=grasping.bag_centre(seg), gamma=gamma, lift_height=h)
+
+
+@register_node(NodeKind.ACTION, name="Shake")
+class ShakeAction(PrimitiveAction):
+    """Shake: grasp a handle centre (else a boundary point), lift, k_s wrist shakes, swing down."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "grasp": _grasp("handle_or_boundary", "boundary"),
+        "repetitions": ParamInfo(int, default_value=P.shake.repetitions, minimum=1, maximum=20, description="k_s."),
+        "amplitude": _angle(P.shake.amplitude, "Wrist amplitude l."),
+        "frequency": ParamInfo(float, default_value=P.shake.frequency, minimum=0.05, maximum=3.0, unit="Hz"),
+        "lift_height": _height(P.shake.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        seg, rng = self.ctx.segmentation(), self.ctx.rng
+        point = (
+            grasping.shake_point(seg, rng)
+            if self.get_input("grasp") == "handle_or_boundary"
+            else grasping.sample_on_boundary(seg, rng)
+        )
+        return Shake(
+            point=point,
+            repetitions=self.get_input("repetitions"),
+            amplitude=self.get_input("amplitude"),
+            frequency=self.get_input("frequency"),
+            lift_height=self.get_input("lift_height"),
+        )
+
+
+@register_node(NodeKind.ACTION, name="Fold")
+class FoldAction(PrimitiveAction):
+    """Fold: grasp a boundary point, lift, move outward by d, then inward and down (data collection only)."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "distance": ParamInfo(float, default_value=P.fold.distance, minimum=0.0, maximum=0.5, unit="m"),
+        "lift_height": _height(P.fold.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        point = grasping.sample_on_boundary(self.ctx.segmentation(), self.ctx.rng)
+        return Fold(point=point, distance=self.get_input("distance"), lift_height=self.get_input("lift_height"))
+
+
+@register_node(NodeKind.ACTION, name="Compress")
+class CompressAction(PrimitiveAction):
+    """Compress: grasp the bottom centre at angle alpha, lift and press down k_c times."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "grasp": _grasp("bottom", "uniform"),
+        "repetitions": ParamInfo(int, default_value=P.compress.repetitions, minimum=1, maximum=20, description="k_c."),
+        "pause": ParamInfo(float, default_value=P.compress.pause, minimum=0.0, maximum=10.0, unit="s"),
+        "alpha": _angle(P.compress.alpha, "Grasp angle with the horizontal."),
+        "lift_height": _height(P.compress.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        seg = self.ctx.segmentation()
+        point = (
+            grasping.compress_point(seg)
+            if self.get_input("grasp") == "bottom"
+            else grasping.sample_on_bag(seg, self.ctx.rng)
+        )
+        return Compress(
+            point=point,
+            repetitions=self.get_input("repetitions"),
+            pause=self.get_input("pause"),
+            alpha=self.get_input("alpha"),
+            lift_height=self.get_input("lift_height"),
+        )
+
+
+@register_node(NodeKind.ACTION, name="Flip")
+class FlipAction(PrimitiveAction):
+    """Flip: grasp the left and right ends of the bag, lift, rotate both grippers 180 deg, place."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "alpha": _angle(P.flip.alpha, "Grasp angle with the horizontal."),
+        "lift_height": _height(P.flip.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        left, right = grasping.flip_points(self.ctx.segmentation())
+        return Flip(left=left, right=right, alpha=self.get_input("alpha"), lift_height=self.get_input("lift_height"))
+
+
+@register_node(NodeKind.ACTION, name="Dilate")
+class DilateAction(PrimitiveAction):
+    """Dilate: both grippers at the opening centre, spread apart along theta by d each (Stage 2)."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "alpha": _angle(P.dilate.alpha, "Gripper angle with the horizontal."),
+        "theta": _angle(P.dilate.theta, "Spread direction in the table plane."),
+        "distance": ParamInfo(float, default_value=P.dilate.distance, minimum=0.0, maximum=0.3, unit="m"),
+        "torque_limit": ParamInfo(float, default_value=P.dilate.torque_limit, minimum=0.0, maximum=5.0, unit="N m"),
+        "offset": ParamInfo(float, default_value=P.dilate.offset, minimum=0.0, maximum=0.1, unit="m"),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        offset_px = self.ctx.metres_to_pixels(self.get_input("offset"))
+        left, right = grasping.dilate_points(self.ctx.segmentation(), self.ctx.metrics(), offset_px)
+        return Dilate(
+            left=left,
+            right=right,
+            alpha=self.get_input("alpha"),
+            theta=self.get_input("theta"),
+            distance=self.get_input("distance"),
+            torque_limit=self.get_input("torque_limit"),
+        )
+
+
+@register_node(NodeKind.ACTION, name="PinPull")
+class PinPullAction(PrimitiveAction):
+    """Pin-Pull: pin one handle (or bag end), grasp the other with ``pull_arm`` and lift to h."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "pull_arm": ParamInfo(str, default_value="left", choices=("left", "right"), description="Arm that pulls."),
+        "height": _height(P.pin_pull.height, "Pull height h."),
+        "torque_limit": ParamInfo(float, default_value=P.pin_pull.torque_limit, minimum=0.0, maximum=5.0, unit="N m"),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        pts = grasping.pin_pull_points(self.ctx.segmentation())
+        arm = Arm(self.get_input("pull_arm"))
+        pull, pin = (pts.left_point, pts.right_point) if arm is Arm.LEFT else (pts.right_point, pts.left_point)
+        return PinPull(
+            pin=pin,
+            pull=pull,
+            pull_arm=arm,
+            height=self.get_input("height"),
+            torque_limit=self.get_input("torque_limit"),
+        )
+
+
+@register_node(NodeKind.ACTION, name="InsertObjects")
+class InsertObjectsAction(PrimitiveAction):
+    """Insert objects: split the rim hull into one region per object and drop each at its region's centre."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "count": ParamInfo(int, default_value=P.protocol.objects, minimum=1, maximum=4, description="Objects."),
+        "release_height": _height(P.insert.release_height, "Release height."),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        targets = grasping.insertion_targets(self.ctx.metrics(), self.get_input("count"))
+        return InsertObjects(targets=tuple(targets), release_height=self.get_input("release_height"))
+
+
+@register_node(NodeKind.ACTION, name="Lift")
+class LiftAction(PrimitiveAction):
+    """Lift: raise both grippers (holding the handles after Pin-Pull) to the lift height."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {"height": _height(P.lift.height, "Final height.")}
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        return Lift(height=self.get_input("height"))

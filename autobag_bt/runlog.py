@@ -1,0 +1,117 @@
+"""The run log: what a trial did, tick by tick and action by action.
+
+Layout of a run directory::
+
+    RUN_DIR/
+      log.jsonl        one JSON object a line: "start", "tick" (tree snapshot of the nodes
+                       visited, only when something changed), "action" (primitive,
+                       parameters, outcome, metrics of the frame after it), "end"
+      steps/NNN_<kind>.png   overhead frame | segmentation overlay after each action
+      tree.dot         the tree as Graphviz DOT
+      result.json      summary (written last, also on Ctrl-C and on errors)
+
+Every line is flushed when written, so a crash or Ctrl-C loses nothing already logged.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import cv2
+import numpy as np
+import py_trees
+
+from autobag_bt.perception import SegClass, Segmentation
+
+#: Overlay colours (RGB) of the segmentation classes, as in the paper's figures:
+#: rim red, handles green, rest of the bag blue.
+CLASS_COLOURS = {
+    SegClass.BACKGROUND: (0, 0, 0),
+    SegClass.BAG: (60, 110, 255),
+    SegClass.RIM: (255, 40, 40),
+    SegClass.HANDLE: (40, 220, 40),
+}
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, np.generic):
+        return _jsonable(v.item())
+    return v
+
+
+def overlay(rgb: np.ndarray, seg: Segmentation | None, alpha: float = 0.45) -> np.ndarray:
+    """Segmentation colours blended over the frame."""
+    if seg is None:
+        return rgb.copy()
+    colours = np.zeros_like(rgb)
+    for cls, col in CLASS_COLOURS.items():
+        colours[seg.labels == cls] = col
+    mask = (seg.labels != SegClass.BACKGROUND)[..., None]
+    return np.where(mask, (rgb * (1 - alpha) + colours * alpha).astype(np.uint8), rgb)
+
+
+class RunLog:
+    """Writes a run directory.
+
+    Args:
+        out_dir: The run directory (created).
+        images: Write a step image per action.
+    """
+
+    def __init__(self, out_dir: Path, *, images: bool = True) -> None:
+        self.dir = Path(out_dir)
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.images = images
+        if images:
+            (self.dir / "steps").mkdir(exist_ok=True)
+        self._log: IO[str] = open(self.dir / "log.jsonl", "w", buffering=1)  # noqa: SIM115 - closed in close()
+        self._last_snapshot: dict[str, str] | None = None
+        self.t0 = time.time()
+
+    def event(self, kind: str, **fields: Any) -> None:
+        """Append one line."""
+        self._log.write(json.dumps(_jsonable({"event": kind, "t": round(time.time() - self.t0, 4), **fields})) + "\n")
+
+    def tick(self, tree: py_trees.trees.BehaviourTree) -> None:
+        """Log the visited nodes' statuses if they changed since the last tick."""
+        snap = {n.name: n.status.value for n in tree.root.iterate() if n.status != py_trees.common.Status.INVALID}
+        if snap != self._last_snapshot:
+            tip = tree.root.tip()
+            self.event("tick", tick=tree.count, tip=tip.name if tip else None, nodes=snap)
+            self._last_snapshot = snap
+
+    def step_image(self, index: int, kind: str, rgb: np.ndarray, seg: Segmentation | None, caption: str) -> Path:
+        """Write the frame after action ``index`` beside its segmentation overlay."""
+        panel = np.concatenate([rgb, overlay(rgb, seg)], axis=1)
+        scale = max(1, 320 // panel.shape[0])
+        panel = cv2.resize(panel, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+        bar = np.full((22, panel.shape[1], 3), 255, np.uint8)
+        cv2.putText(bar, caption[:90], (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+        path = self.dir / "steps" / f"{index:03d}_{kind}.png"
+        cv2.imwrite(str(path), cv2.cvtColor(np.concatenate([bar, panel], axis=0), cv2.COLOR_RGB2BGR))
+        return path
+
+    def write_json(self, name: str, data: dict[str, Any]) -> Path:
+        """Write a JSON file in the run directory (atomically)."""
+        path = self.dir / name
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+        tmp.replace(path)
+        return path
+
+    def close(self) -> None:
+        """Flush and close the log."""
+        if not self._log.closed:
+            self._log.close()

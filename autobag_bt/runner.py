@@ -1,0 +1,215 @@
+"""The loop that owns time: tick the tree until it ends, log everything, stop safely.
+
+In dm_control's terms the backend is the physics, the tree is the task and
+:class:`TrialRunner` is the environment. It ticks the tree (a primitive runs in a worker
+thread meanwhile), writes the run log after every tick, and on Ctrl-C, an exception or
+a time limit interrupts the tree (running primitives are cancelled), stops the robot
+and still writes ``result.json``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, TextIO
+
+import py_trees
+from py_trees.common import Status
+
+from autobag_bt.context import Context
+from autobag_bt.runlog import RunLog
+from autobag_bt.skills import ActionRecord
+
+
+@dataclass
+class RunResult:
+    """Summary of one run (the body of ``result.json``).
+
+    Attributes:
+        status: ``"success"``, ``"failure"``, ``"interrupted"``, ``"timeout"`` or ``"error"``.
+        ticks: Ticks taken.
+        actions: Counted actions (Recenter excluded), the paper's number of actions.
+        actions_total: All primitives sent or refused, Recenter included.
+        duration_s: Wall time.
+        flags: Facts the nodes reported (e.g. ``budget_exhausted``).
+        message: Why it ended, for humans.
+        extra: Anything the caller adds (tree file, backend, seed, judge fields).
+    """
+
+    status: str
+    ticks: int
+    actions: int
+    actions_total: int
+    duration_s: float
+    flags: dict[str, Any] = field(default_factory=dict)
+    message: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly form."""
+        return {
+            **self.extra,
+            "status": self.status,
+            "ticks": self.ticks,
+            "actions": self.actions,
+            "actions_total": self.actions_total,
+            "duration_s": round(self.duration_s, 3),
+            "flags": self.flags,
+            "message": self.message,
+        }
+
+
+class TrialRunner:
+    """Ticks a tree to its end against a context.
+
+    Args:
+        root: The tree's root (built, not yet set up).
+        context: Backend and services.
+        log: Where to write the run log; ``None`` writes nothing.
+        period: Seconds between ticks while a primitive runs.
+        time_limit: Wall-time limit (s); ``None`` for none.
+        out: Stream for the terminal status line; ``None`` for silence.
+    """
+
+    def __init__(
+        self,
+        root: py_trees.behaviour.Behaviour,
+        context: Context,
+        *,
+        log: RunLog | None = None,
+        period: float = 0.02,
+        time_limit: float | None = None,
+        out: TextIO | None = sys.stderr,
+    ) -> None:
+        self.tree = py_trees.trees.BehaviourTree(root)
+        self.context = context
+        self.log = log
+        self.period = period
+        self.time_limit = time_limit
+        self.out = out
+        self.on_action: list[Callable[[ActionRecord], None]] = []
+        self._logged = 0
+        self._last_line = ""
+
+    def run(self, extra: dict[str, Any] | None = None) -> RunResult:
+        """Run to the end and return the summary (also written as ``result.json``)."""
+        t0 = time.time()
+        status, message = "error", ""
+        self.tree.setup(timeout=15.0, context=self.context)
+        if self.log is not None:
+            self.log.event("start", **(extra or {}))
+            (self.log.dir / "tree.dot").write_text(py_trees.display.dot_tree(self.tree.root).to_string())
+        try:
+            while True:
+                self.tree.tick()
+                self._after_tick()
+                root_status = self.tree.root.status
+                if root_status in (Status.SUCCESS, Status.FAILURE):
+                    status = root_status.value.lower()
+                    message = f"tree ended with {root_status.value}"
+                    break
+                if self.time_limit is not None and time.time() - t0 > self.time_limit:
+                    status, message = "timeout", f"wall-time limit of {self.time_limit:.0f} s reached"
+                    self._halt()
+                    break
+                if self.context.skills.active is not None:
+                    time.sleep(self.period)
+        except KeyboardInterrupt:
+            status, message = "interrupted", "Ctrl-C: tree halted, robot stopped"
+            self._halt()
+        except Exception as e:
+            status, message = "error", f"{type(e).__name__}: {e}"
+            self._halt()
+            raise
+        finally:
+            self._after_tick()
+            result = self._result(status, message, time.time() - t0, extra)
+            if self.log is not None:
+                self.log.event("end", **result.to_dict())
+                self.log.write_json("result.json", result.to_dict())
+                self.log.close()
+            self._print(f"{status}: {message}", final=True)
+        return result
+
+    def _halt(self) -> None:
+        """Interrupt the tree (cancels running primitives) and stop the robot."""
+        active = self.context.skills.active
+        try:
+            self.tree.interrupt()
+        finally:
+            self.context.skills.stop()
+            if active is not None:
+                active.wait(timeout=10.0)
+
+    def _after_tick(self) -> None:
+        if self.log is not None:
+            self.log.tick(self.tree)
+        records = self.context.skills.records
+        while self._logged < len(records) and records[self._logged].outcome is not None:
+            self._log_action(records[self._logged])
+            self._logged += 1
+        counted = sum(r.counted for r in records)
+        tip = self.tree.root.tip()
+        self._print(
+            f"tick {self.tree.count:5d}  actions {counted:2d}  "
+            f"{tip.name if tip else '-'} [{tip.status.value if tip else ''}] {tip.feedback_message if tip else ''}"
+        )
+
+    def _log_action(self, record: ActionRecord) -> None:
+        for cb in self.on_action:
+            cb(record)
+        if self.log is None:
+            return
+        fields: dict[str, Any] = record.to_dict()
+        try:
+            obs = self.context.observation()
+            seg = self.context.segmentation()
+            m = self.context.metrics()
+            fields["metrics_after"] = {
+                "S": m.area_ratio,
+                "A_CH": m.hull_area_ratio,
+                "E_CH": m.elongation,
+            }
+            if self.log.images:
+                outcome = record.outcome.status.value if record.outcome else "?"
+                cap = (
+                    f"#{record.index} {record.primitive.kind} ({record.node}): {outcome}  "
+                    f"S={m.area_ratio:.2f} A={m.hull_area_ratio:.2f} E={m.elongation:.1f}"
+                )
+                fields["image"] = str(
+                    self.log.step_image(record.index, record.primitive.kind, obs.rgb, seg, cap).relative_to(
+                        self.log.dir
+                    )
+                )
+        except Exception as e:  # the log must not end the trial
+            fields["metrics_error"] = f"{type(e).__name__}: {e}"
+        self.log.event("action", **fields)
+
+    def _result(self, status: str, message: str, duration: float, extra: dict[str, Any] | None) -> RunResult:
+        records = self.context.skills.records
+        return RunResult(
+            status=status,
+            ticks=self.tree.count,
+            actions=sum(r.counted for r in records),
+            actions_total=len(records),
+            duration_s=duration,
+            flags=dict(self.context.flags),
+            message=message,
+            extra=dict(extra or {}),
+        )
+
+    def _print(self, line: str, final: bool = False) -> None:
+        """Status line: rewritten in place on a terminal, one line per change otherwise."""
+        if self.out is None:
+            return
+        key = line.split("  ", 1)[-1]  # ignore the tick counter when deciding what changed
+        if key == self._last_line and not final:
+            return
+        self._last_line = key
+        if self.out.isatty():
+            self.out.write("\r\033[K" + line[:160] + ("\n" if final else ""))
+        else:
+            self.out.write(line + "\n")
+        self.out.flush()

@@ -1,0 +1,206 @@
+"""Skill execution: the only path from the tree to a backend.
+
+:class:`SkillRunner` checks every primitive against the workspace, sends it to the
+backend (in a worker thread, so the tree keeps ticking and an interrupt can cancel it),
+applies the paper's protocol on planning errors (reset to home and continue), and tells
+its listeners about every action, refused ones included. Refused primitives are never
+sent.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from autobag_bt.backend import Backend, CancelToken, Outcome, OutcomeStatus
+from autobag_bt.primitives import Primitive
+
+
+@dataclass
+class ActionRecord:
+    """One primitive as the controller saw it.
+
+    Attributes:
+        index: Position in the trial's action sequence (0-based, all actions).
+        primitive: The command.
+        node: Name of the tree node that asked for it.
+        counted: Whether it counts toward the action budget.
+        started: Wall time it was started (s since the epoch).
+        finished: Wall time it ended, or ``None`` while running.
+        outcome: How it ended, or ``None`` while running.
+    """
+
+    index: int
+    primitive: Primitive
+    node: str
+    counted: bool
+    started: float
+    finished: float | None = None
+    outcome: Outcome | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly form for run logs."""
+        return {
+            "index": self.index,
+            "node": self.node,
+            "counted": self.counted,
+            "primitive": self.primitive.to_dict(),
+            "started": self.started,
+            "duration_s": None if self.finished is None else self.finished - self.started,
+            "outcome": None
+            if self.outcome is None
+            else {"status": self.outcome.status.value, "message": self.outcome.message, "data": self.outcome.data},
+        }
+
+
+Listener = Callable[[ActionRecord], None]
+
+
+@dataclass
+class SkillHandle:
+    """A primitive in flight.
+
+    Attributes:
+        record: Its action record (``record.outcome`` is set when it ends).
+    """
+
+    record: ActionRecord
+    _token: CancelToken = field(default_factory=CancelToken)
+    _future: concurrent.futures.Future[Outcome] | None = None
+
+    @property
+    def done(self) -> bool:
+        """Whether it has ended (completed, failed, refused or cancelled)."""
+        return self.record.outcome is not None
+
+    @property
+    def outcome(self) -> Outcome | None:
+        """How it ended, if it has."""
+        return self.record.outcome
+
+    def cancel(self) -> None:
+        """Ask the backend to stop this primitive."""
+        self._token.cancel()
+
+    def wait(self, timeout: float | None = None) -> Outcome | None:
+        """Block until it ends (or ``timeout`` s pass); return the outcome if ended."""
+        if self._future is not None:
+            concurrent.futures.wait([self._future], timeout=timeout)
+        return self.record.outcome
+
+
+class SkillRunner:
+    """Runs primitives on a backend, one at a time.
+
+    Args:
+        backend: Where primitives go.
+        threaded: Run each primitive in a worker thread (the runner's mode). With
+            ``False`` a primitive runs to its end inside :meth:`start` (deterministic
+            unit tests, benchmarks).
+        home_on_planning_error: Send the robot home after a planning error, as in the
+            paper's protocol.
+    """
+
+    def __init__(self, backend: Backend, *, threaded: bool = True, home_on_planning_error: bool = True) -> None:
+        self.backend = backend
+        self.threaded = threaded
+        self.home_on_planning_error = home_on_planning_error
+        self.records: list[ActionRecord] = []
+        self.on_start: list[Listener] = []
+        self.on_end: list[Listener] = []
+        self._pool = (
+            concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="skill") if threaded else None
+        )
+        self._lock = threading.Lock()
+        self._active: SkillHandle | None = None
+
+    def start(self, primitive: Primitive, node: str = "") -> SkillHandle:
+        """Check and start a primitive.
+
+        Args:
+            primitive: The command.
+            node: Name of the requesting tree node, for the log.
+
+        Returns:
+            Its handle; already done if the primitive was refused.
+
+        Raises:
+            RuntimeError: If another primitive is still running.
+        """
+        with self._lock:
+            if self._active is not None and not self._active.done:
+                raise RuntimeError(
+                    f"'{node}' asked for {primitive.kind} while {self._active.record.primitive.kind} "
+                    f"('{self._active.record.node}') is still running"
+                )
+            record = ActionRecord(
+                index=len(self.records),
+                primitive=primitive,
+                node=node,
+                counted=primitive.counts_toward_budget,
+                started=time.time(),
+            )
+            self.records.append(record)
+            handle = SkillHandle(record=record)
+            self._active = handle
+        for cb in self.on_start:
+            cb(record)
+        reason = self.backend.workspace.check(primitive, self.backend.camera)
+        if reason is not None:
+            self._finish(handle, Outcome(OutcomeStatus.REFUSED, reason))
+        elif self._pool is None:
+            self._finish(handle, self._execute(handle))
+        else:
+            handle._future = self._pool.submit(self._execute, handle)
+            handle._future.add_done_callback(lambda f: self._finish(handle, _result(f)))
+        return handle
+
+    def run(self, primitive: Primitive, node: str = "") -> Outcome:
+        """Start a primitive and wait for its outcome."""
+        handle = self.start(primitive, node)
+        outcome = handle.wait()
+        assert outcome is not None
+        return outcome
+
+    def _execute(self, handle: SkillHandle) -> Outcome:
+        outcome = self.backend.execute(handle.record.primitive, handle._token)
+        if outcome.status is OutcomeStatus.PLANNING_ERROR and self.home_on_planning_error:
+            home = self.backend.home()
+            outcome = Outcome(outcome.status, outcome.message, {**outcome.data, "homed": home.ok})
+        return outcome
+
+    def _finish(self, handle: SkillHandle, outcome: Outcome) -> None:
+        handle.record.finished = time.time()
+        handle.record.outcome = outcome
+        for cb in self.on_end:
+            cb(handle.record)
+
+    @property
+    def active(self) -> SkillHandle | None:
+        """The primitive in flight, if any."""
+        a = self._active
+        return a if a is not None and not a.done else None
+
+    def stop(self) -> None:
+        """Cancel whatever runs and stop the robot."""
+        active = self.active
+        if active is not None:
+            active.cancel()
+        self.backend.stop()
+
+    def close(self) -> None:
+        """Stop, wait for the worker to return, release it."""
+        self.stop()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+
+
+def _result(f: concurrent.futures.Future[Outcome]) -> Outcome:
+    exc = f.exception()
+    if exc is not None:
+        return Outcome(OutcomeStatus.FAULT, f"backend raised {type(exc).__name__}: {exc}")
+    return f.result()

@@ -1,0 +1,148 @@
+# AutoBag (Chen et al., ICRA 2023), Fig. 4, as a behaviour tree.
+#
+#   initial opening?  ──yes──────────────────────────────┐
+#        │ no                                            ▼
+#   Stage 1: until an upward opening            Stage 2: until the opening is large and round
+#     S < S1 ? Shake : Compress + Flip            Rotate (minor axis -> horizontal) + Dilate
+#     A_CH >= A1 and E_CH <= E1 ? done : Shake
+#   ... all inside a budget of 15 actions (Recenter not counted); when it is spent the
+#   formal lift happens anyway (failure mode A). Then: insert, Pin-Pull both handles, lift.
+#
+# Every manipulation is wrapped in a RecentreGuard: if the bag drifted off centre, it
+# is recentred first (Recenter does not count toward the budget).
+version: 1
+
+parameters:
+  # Appendix, Experiment Details.
+  S1: 0.55
+  A1: 0.15
+  E1: 4.5
+  A2: 0.45
+  E2: 2.88
+  # Experiment Protocol: T = 15 actions before the formal lift; two spray bottles.
+  T: 15
+  objects: 2
+  # Loops are bounded by the budget; these bounds only stop a loop that makes no
+  # progress without acting (e.g. every command refused by the workspace check).
+  max_iterations: 50
+
+tree:
+  type: Sequence
+  name: AutoBag
+  memory: true
+  children:
+    - type: Selector
+      name: Open and insert, or give up
+      memory: true
+      children:
+        - type: Sequence
+          name: Open and insert
+          memory: true
+          children:
+            - type: ActionBudget
+              name: Budget of T actions
+              max_actions: $T
+              child:
+                type: Sequence
+                name: Open the bag
+                memory: true
+                children:
+                  # Stage 1, skipped when the initial state already has an opening
+                  # (Fig. 4 footnote: do not ruin a good state with Compress + Flip).
+                  - type: Selector
+                    name: Upward opening
+                    memory: true
+                    children:
+                      - type: UpwardOpening
+                        name: Initial opening?
+                        min_hull_area: $A1
+                        max_elongation: $E1
+                      - type: Retry
+                        name: Stage 1 loop
+                        num_failures: $max_iterations
+                        child:
+                          type: Sequence
+                          name: Stage 1
+                          memory: true
+                          children:
+                            - type: Selector
+                              name: Expanded?
+                              memory: true
+                              children:
+                                - type: Inverter
+                                  name: Not small
+                                  child:
+                                    type: BagAreaBelow
+                                    name: Area below S1?
+                                    threshold: $S1
+                                # Shake, then start Stage 1 over (SuccessIsFailure loops the Retry).
+                                - type: SuccessIsFailure
+                                  name: Shake, then re-check
+                                  child:
+                                    type: RecentreGuard
+                                    name: Guard shake to expand
+                                    child: {type: Shake, name: Shake to expand}
+                            - type: RecentreGuard
+                              name: Guard compress
+                              child: {type: Compress, name: Compress bottom}
+                            - type: RecentreGuard
+                              name: Guard flip
+                              child: {type: Flip, name: Flip}
+                            - type: Selector
+                              name: Upward opening after flip
+                              memory: true
+                              children:
+                                - type: UpwardOpening
+                                  name: Opening up?
+                                  min_hull_area: $A1
+                                  max_elongation: $E1
+                                - type: SuccessIsFailure
+                                  name: Reset, then repeat
+                                  child:
+                                    type: RecentreGuard
+                                    name: Guard shake to reset
+                                    child: {type: Shake, name: Shake to reset}
+                  # Stage 2.
+                  - type: Retry
+                    name: Stage 2 loop
+                    num_failures: $max_iterations
+                    child:
+                      type: Selector
+                      name: Stage 2
+                      memory: true
+                      children:
+                        - type: OpeningReady
+                          name: Opening ready?
+                          min_hull_area: $A2
+                          max_elongation: $E2
+                        - type: SuccessIsFailure
+                          name: Enlarge, then re-check
+                          child:
+                            type: Sequence
+                            name: Enlarge opening
+                            memory: true
+                            children:
+                              - type: RecentreGuard
+                                name: Guard rotate
+                                child: {type: Rotate, name: Align minor axis, mode: align_minor_axis}
+                              - type: RecentreGuard
+                                name: Guard dilate
+                                child: {type: Dilate, name: Dilate}
+            - type: InsertObjects
+              name: Insert objects
+              count: $objects
+        # Budget spent (failure mode A) or insertion failed: the formal lift still happens.
+        - type: Success
+          name: Go to lift
+    - type: Sequence
+      name: Lift the bag
+      memory: true
+      children:
+        - type: PinPull
+          name: Pin-Pull left handle
+          pull_arm: left
+        - type: PinPull
+          name: Pin-Pull right handle
+          pull_arm: right
+        - type: Lift
+          name: Lift
