@@ -127,21 +127,27 @@ def _first_paragraph(obj: Any) -> str:
     return " ".join(doc.split("\n\n")[0].split())
 
 
-def register_node(kind: NodeKind) -> Callable[[type], type]:
-    """Class decorator: register a ``PortsMixin`` leaf or decorator under its class name.
+def register_node(kind: NodeKind, name: str | None = None) -> Callable[[type], type]:
+    """Class decorator: register a ``PortsMixin`` leaf or decorator as a node type.
+
+    The type is also registered in py_trees' ports registry under the same name, so
+    BehaviorTree.CPP XML files can use it as a tag.
 
     Args:
         kind: Its structural role.
+        name: Type name in tree files; defaults to the class name.
 
     Returns:
         The decorator, which returns the class unchanged.
-
     """
 
     def wrap(cls: type) -> type:
         is_decorator = issubclass(cls, py_trees.decorators.Decorator)
-        NODE_TYPES[cls.__name__] = NodeType(
-            name=cls.__name__,
+        type_name = name or cls.__name__
+        if type_name != cls.__name__:
+            py_trees.ports.register_ports_class(type_name, cls)
+        NODE_TYPES[type_name] = NodeType(
+            name=type_name,
             kind=kind,
             factory=cls,
             params=dict(cls.INPUT_PORTS),  # type: ignore[attr-defined]

@@ -1,0 +1,205 @@
+"""``autobag-bt``: validate, draw, run and list behaviour trees.
+
+Exit codes: 0 ok (for ``run``: the tree ended in SUCCESS), 1 run failure (the tree ended
+in FAILURE, was interrupted, timed out or the backend failed), 2 bad input (a tree file
+error, an unknown backend or perception model, a bad option).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import sys
+from pathlib import Path
+from typing import Any
+
+import py_trees
+
+from autobag_bt import __version__
+
+EXIT_OK, EXIT_RUN_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class BadInputError(Exception):
+    """Input the user can fix; printed without a traceback, exit 2."""
+
+
+def _load(path: str, overrides: dict[str, Any] | None = None) -> py_trees.behaviour.Behaviour:
+    from autobag_bt.loader import TreeFileError, load_tree
+
+    try:
+        return load_tree(path, parameters=overrides or None)
+    except TreeFileError as e:
+        raise BadInputError(str(e)) from e
+    except OSError as e:
+        raise BadInputError(f"{path}: {e.strerror or e}") from e
+
+
+def _parse_sets(items: list[str]) -> dict[str, Any]:
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise BadInputError(f"--set expects NAME=VALUE, got '{item}'")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Validate tree files; print every error with file:line."""
+    from autobag_bt.loader import validate_file
+
+    bad = 0
+    for f in args.files:
+        errors = validate_file(f)
+        if errors:
+            bad += 1
+            for err in errors:
+                print(err, file=sys.stderr)
+        else:
+            print(f"{f}: ok")
+    return EXIT_BAD_INPUT if bad else EXIT_OK
+
+
+def cmd_dot(args: argparse.Namespace) -> int:
+    """Write the tree as Graphviz DOT (stdout), or PNG/SVG/DOT by the output's suffix."""
+    root = _load(args.file)
+    graph = py_trees.display.dot_tree(root, collapse_decorators=False)
+    if args.output is None:
+        sys.stdout.write(graph.to_string())
+        return EXIT_OK
+    out = Path(args.output)
+    fmt = out.suffix.lstrip(".").lower() or "dot"
+    if fmt not in ("dot", "gv", "png", "svg", "pdf"):
+        raise BadInputError(f"-o {out}: unknown format '{fmt}' (use .dot, .png, .svg or .pdf)")
+    if fmt in ("dot", "gv"):
+        out.write_text(graph.to_string())
+    else:
+        try:
+            graph.write(str(out), format=fmt)
+        except FileNotFoundError as e:
+            raise BadInputError(f"rendering {fmt} needs Graphviz's 'dot' (apt-get install graphviz): {e}") from e
+    print(out)
+    return EXIT_OK
+
+
+def cmd_nodes(args: argparse.Namespace) -> int:
+    """List node types with their parameters."""
+    from autobag_bt.catalogue import catalogue_markdown, catalogue_text
+
+    sys.stdout.write(catalogue_markdown() if args.markdown else catalogue_text())
+    return EXIT_OK
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run a tree on a backend and write the run directory."""
+    import numpy as np
+
+    from autobag_bt.backend import UnknownBackendError, load_backend
+    from autobag_bt.context import Context
+    from autobag_bt.perception import PerceptionService, load_model
+    from autobag_bt.runlog import RunLog
+    from autobag_bt.runner import TrialRunner
+    from autobag_bt.skills import SkillRunner
+
+    root = _load(args.file, _parse_sets(args.set))
+    if args.perception is None:
+        raise BadInputError(
+            "no trained perception model is installed yet: pass --perception oracle to use the "
+            "simulator's ground-truth segmentation (measures the controller apart from perception)"
+        )
+    try:
+        model = load_model(args.perception)
+    except LookupError as e:
+        raise BadInputError(str(e)) from e
+    options: dict[str, Any] = dict(_parse_sets(args.option))
+    if args.bag is not None:
+        options["bag"] = args.bag
+    if args.seed is not None:
+        options["seed"] = args.seed
+    try:
+        backend = load_backend(args.backend, **options)
+    except UnknownBackendError as e:
+        raise BadInputError(str(e)) from e
+    except (TypeError, ValueError, KeyError) as e:
+        raise BadInputError(f"backend '{args.backend}' rejected its options {options}: {e}") from e
+    out = Path(args.out or Path("runs") / _dt.datetime.now().strftime("%Y%m%d-%H%M%S"))
+    skills = SkillRunner(backend)
+    try:
+        backend.reset(seed=args.seed)
+        ctx = Context(
+            backend=backend,
+            perception=PerceptionService(model),
+            skills=skills,
+            rng=np.random.default_rng(args.seed),
+        )
+        runner = TrialRunner(root, ctx, log=RunLog(out), time_limit=args.time_limit)
+        result = runner.run(
+            extra={
+                "tree": str(args.file),
+                "backend": args.backend,
+                "seed": args.seed,
+                "perception": args.perception,
+                **options,
+            }
+        )
+    finally:
+        skills.close()
+        backend.close()
+    print(f"run directory: {out}  (result.json, log.jsonl, steps/)")
+    return EXIT_OK if result.status == "success" else EXIT_RUN_FAILURE
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (also used to document the CLI)."""
+    p = argparse.ArgumentParser(
+        prog="autobag-bt",
+        description="AutoBag (Chen et al., ICRA 2023) as a py_trees behaviour tree.",
+        epilog="Exit codes: 0 ok, 1 run failure, 2 bad input.",
+    )
+    p.add_argument("--version", action="version", version=f"autobag-bt {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    v = sub.add_parser(
+        "validate", help="check tree files; print every error as file:line", description=cmd_validate.__doc__
+    )
+    v.add_argument("files", nargs="+", metavar="FILE")
+    v.set_defaults(func=cmd_validate)
+
+    d = sub.add_parser("dot", help="draw a tree (Graphviz DOT, PNG or SVG)", description=cmd_dot.__doc__)
+    d.add_argument("file", metavar="FILE")
+    d.add_argument("-o", "--output", help="out.dot | out.png | out.svg (default: DOT on stdout)")
+    d.set_defaults(func=cmd_dot)
+
+    n = sub.add_parser("nodes", help="list node types and their parameters", description=cmd_nodes.__doc__)
+    n.add_argument("--markdown", action="store_true", help="print the catalogue as Markdown (docs/nodes.md)")
+    n.set_defaults(func=cmd_nodes)
+
+    r = sub.add_parser("run", help="run a tree on a backend", description=cmd_run.__doc__)
+    r.add_argument("file", metavar="FILE")
+    r.add_argument("--backend", default="mujoco", help="registered backend name (default: mujoco)")
+    r.add_argument("--seed", type=int, default=None, help="seed of the scene and of sampled grasp points")
+    r.add_argument("--out", metavar="RUN_DIR", help="run directory (default: runs/<date-time>)")
+    r.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle' (simulation only)")
+    r.add_argument("--bag", default=None, help="bag name for the simulator (train1..train4, test)")
+    r.add_argument("--time-limit", type=float, default=None, metavar="S", help="wall-time limit in seconds")
+    r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
+    r.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="backend constructor option")
+    r.set_defaults(func=cmd_run)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``autobag-bt``."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except BadInputError as e:
+        print(f"autobag-bt {args.command}: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

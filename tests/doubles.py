@@ -1,0 +1,151 @@
+"""A scripted backend for tests: named bag states, and what each primitive does to them.
+
+The bag's state is a label map (see :mod:`tests.segmentations`); the frame the tree
+sees is that map coloured, with the map itself as ground truth, so the oracle
+perception reads it back exactly. ``transitions`` says which state a primitive kind
+leads to (a fixed name, or a queue consumed one call at a time); ``outcomes`` scripts
+failures the same way. Everything sent is kept in :attr:`ScriptedBackend.executed`.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Mapping
+
+import numpy as np
+
+from autobag_bt.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
+from autobag_bt.camera import CameraModel
+from autobag_bt.context import Context
+from autobag_bt.perception import OraclePerception, PerceptionService, Segmentation
+from autobag_bt.primitives import Primitive
+from autobag_bt.skills import SkillRunner
+from autobag_bt.workspace import Workspace
+from tests import segmentations as S
+
+_PALETTE = np.array([[30, 30, 30], [200, 200, 210], [220, 120, 120], [120, 220, 120]], np.uint8)
+
+
+class ScriptedBackend:
+    """A backend whose bag moves between scripted states.
+
+    Args:
+        states: Label maps (or Segmentations) by state name.
+        initial: Name of the first state.
+        transitions: Primitive kind -> next state name, or a list consumed per call
+            (the last entry repeats).
+        outcomes: Primitive kind -> list of outcome statuses consumed per call
+            (``DONE`` once empty). A non-DONE outcome leaves the state unchanged.
+        block: Make ``execute`` wait until cancelled (interrupt tests).
+    """
+
+    name = "scripted"
+
+    def __init__(
+        self,
+        states: Mapping[str, np.ndarray | Segmentation],
+        initial: str,
+        transitions: Mapping[str, str | list[str]] | None = None,
+        outcomes: Mapping[str, list[OutcomeStatus]] | None = None,
+        calibration: BagCalibration | None = None,
+        block: bool = False,
+    ) -> None:
+        self.states = {k: (v.labels if isinstance(v, Segmentation) else v) for k, v in states.items()}
+        self.state = initial
+        self.transitions = {k: (list(v) if isinstance(v, list) else v) for k, v in (transitions or {}).items()}
+        self.outcomes = {k: list(v) for k, v in (outcomes or {}).items()}
+        self._calibration = calibration or S.calibration()
+        h, w = self.states[initial].shape
+        self._camera = CameraModel.top_down(w, h, 0.90, 0.70)
+        self._workspace = Workspace()
+        self.block = block
+        self.executed: list[Primitive] = []
+        self.history: list[str] = [initial]
+        self.stopped = 0
+        self.homed = 0
+        self.frames = 0
+        self.started = threading.Event()
+
+    @property
+    def workspace(self) -> Workspace:  # noqa: D102
+        return self._workspace
+
+    @property
+    def camera(self) -> CameraModel:  # noqa: D102
+        return self._camera
+
+    @property
+    def calibration(self) -> BagCalibration:  # noqa: D102
+        return self._calibration
+
+    def reset(self, seed: int | None = None) -> Observation:  # noqa: D102
+        return self.observe()
+
+    def observe(self, *, uv: bool = False, ground_truth: bool = False) -> Observation:  # noqa: D102
+        labels = self.states[self.state]
+        self.frames += 1
+        return Observation(rgb=_PALETTE[labels], camera=self._camera, index=self.frames, labels=labels.copy())
+
+    def execute(self, primitive: Primitive, cancel: CancelToken) -> Outcome:  # noqa: D102
+        self.executed.append(primitive)
+        self.started.set()
+        if self.block:
+            while not cancel.cancelled:
+                threading.Event().wait(0.005)
+            return Outcome(OutcomeStatus.CANCELLED, "cancelled")
+        queue = self.outcomes.get(primitive.kind)
+        status = queue.pop(0) if queue else OutcomeStatus.DONE
+        if status is OutcomeStatus.DONE:
+            nxt = self.transitions.get(primitive.kind)
+            if isinstance(nxt, list):
+                nxt = nxt.pop(0) if len(nxt) > 1 else nxt[0]
+            if nxt is not None:
+                self.state = nxt
+                self.history.append(nxt)
+        return Outcome(status)
+
+    def home(self) -> Outcome:  # noqa: D102
+        self.homed += 1
+        return Outcome(OutcomeStatus.DONE)
+
+    def stop(self) -> None:  # noqa: D102
+        self.stopped += 1
+
+    def close(self) -> None:  # noqa: D102
+        self.stop()
+
+    def kinds(self) -> list[str]:
+        """Kinds of every primitive executed, in order."""
+        return [p.kind for p in self.executed]
+
+
+def make_context(backend: ScriptedBackend, *, threaded: bool = False, seed: int = 0) -> Context:
+    """A context over the scripted backend with the oracle perception."""
+    return Context(
+        backend=backend,
+        perception=PerceptionService(OraclePerception()),
+        skills=SkillRunner(backend, threaded=threaded),
+        rng=np.random.default_rng(seed),
+    )
+
+
+def bag_states() -> dict[str, np.ndarray]:
+    """Named states spanning the flowchart, drawn on the 256 x 256 test maps.
+
+    With :func:`tests.segmentations.calibration` (flat area 10,000 px, rim hull 5,000 px):
+
+    * ``crumpled``: small bag, S well below S1 = 0.55.
+    * ``flat``: S above S1, no rim (Stage 1 must Compress + Flip).
+    * ``sideways``: S above S1, rim band along one end (elongated hull: no upward opening).
+    * ``upward``: a small round-ish opening, A_CH between A1 and A2 (Stage 2 needed).
+    * ``ready``: a large round opening, A_CH above A2 and E_CH below E2.
+    * ``off_centre``: ``flat`` shifted far to the right.
+    """
+    return {
+        "crumpled": S.flat_bag(size=(60, 50)).labels,
+        "flat": S.flat_bag(size=(120, 60)).labels,
+        "sideways": S.lying_bag(size=(120, 60)).labels,
+        "upward": S.open_bag(rim_axes=(32, 14)).labels,
+        "ready": S.open_bag(rim_axes=(40, 32)).labels,
+        "off_centre": S.flat_bag(centre=(215, 128), size=(60, 50)).labels,
+    }

@@ -1,0 +1,130 @@
+"""Each action leaf alone: it builds the right primitive from the frame and reports its outcome."""
+
+import threading
+
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from autobag_bt.backend import OutcomeStatus
+from autobag_bt.leaves import actions as A
+from autobag_bt.params import PAPER
+from autobag_bt.primitives import Arm
+from tests import segmentations as S
+from tests.doubles import ScriptedBackend, bag_states, make_context
+
+
+def run_leaf(leaf, state="flat", states=None, **kw):
+    backend = ScriptedBackend(states or bag_states(), state, **kw)
+    leaf.setup(context=make_context(backend))
+    py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+    return leaf, backend
+
+
+@pytest.mark.parametrize(
+    ("leaf_cls", "state", "kind"),
+    [
+        (A.RecenterAction, "off_centre", "Recenter"),
+        (A.RotateAction, "upward", "Rotate"),
+        (A.ShakeAction, "crumpled", "Shake"),
+        (A.FoldAction, "crumpled", "Fold"),
+        (A.CompressAction, "sideways", "Compress"),
+        (A.FlipAction, "flat", "Flip"),
+        (A.DilateAction, "upward", "Dilate"),
+        (A.PinPullAction, "flat", "PinPull"),
+        (A.InsertObjectsAction, "ready", "InsertObjects"),
+        (A.LiftAction, "flat", "Lift"),
+    ],
+)
+def test_each_action_sends_its_primitive_and_succeeds(leaf_cls, state, kind):
+    leaf, backend = run_leaf(leaf_cls(), state)
+    assert backend.kinds() == [kind]
+    assert leaf.status == Status.SUCCESS
+
+
+def test_failed_outcome_fails_the_leaf():
+    leaf, backend = run_leaf(A.ShakeAction(), "crumpled", outcomes={"Shake": [OutcomeStatus.MISSED_GRASP]})
+    assert leaf.status == Status.FAILURE
+    assert "missed_grasp" in leaf.feedback_message
+
+
+def test_shake_defaults_are_the_appendix_values():
+    leaf, backend = run_leaf(A.ShakeAction(), "crumpled")
+    shake = backend.executed[0]
+    assert (shake.repetitions, shake.amplitude, shake.frequency) == (3, 0.7, 0.4)
+    assert shake.repetitions == PAPER.shake.repetitions
+
+
+def test_shake_grasps_a_handle_when_one_is_visible():
+    states = {"h": S.bag_with_handles(handle_centres=((88, 80),)).labels}
+    _, backend = run_leaf(A.ShakeAction(), "h", states)
+    u, v = backend.executed[0].point
+    assert abs(u - 88) <= 2 and abs(v - 80) <= 2
+
+
+def test_compress_and_dilate_defaults():
+    _, backend = run_leaf(A.CompressAction(), "sideways")
+    c = backend.executed[0]
+    assert (c.repetitions, c.pause) == (4, 0.9)
+    _, backend = run_leaf(A.DilateAction(), "upward")
+    d = backend.executed[0]
+    assert (d.theta, d.distance, d.torque_limit) == (0.0, 0.10, 0.02)
+    # both grippers start near the opening centre (128, 128), left of it and right of it
+    assert d.left[0] < 128 < d.right[0]
+
+
+def test_rotate_aligns_the_minor_axis():
+    states = {"tilted": S.open_bag(rim_axes=(40, 14), angle_deg=30).labels}
+    _, backend = run_leaf(A.RotateAction(), "tilted", states)
+    assert (
+        abs(abs(backend.executed[0].gamma) - 3.14159 / 6) < 0.1
+        or abs(abs(backend.executed[0].gamma) - 3.14159 / 3) < 0.1
+    )
+
+
+def test_pin_pull_arm_parameter_chooses_the_pulling_side():
+    leaf = A.PinPullAction()
+    leaf.setup_ports(port_remappings={"pull_arm": py_trees.ports.CONST_PREFIX + "right"})
+    _, backend = run_leaf(leaf, "flat")
+    p = backend.executed[0]
+    assert p.pull_arm is Arm.RIGHT and p.pull[0] > p.pin[0]
+
+
+def test_insert_targets_lie_inside_the_opening():
+    _, backend = run_leaf(A.InsertObjectsAction(), "ready")
+    targets = backend.executed[0].targets
+    assert len(targets) == 2
+    for u, v in targets:
+        assert (u - 128) ** 2 / 40**2 + (v - 128) ** 2 / 32**2 < 1
+
+
+def test_no_bag_means_no_primitive_and_failure():
+    states = {"empty": S.blank()}
+    leaf, backend = run_leaf(A.FlipAction(), "empty", states)
+    assert backend.executed == []
+    assert leaf.status == Status.FAILURE
+    assert "no grasp point" in leaf.feedback_message
+
+
+def test_refused_primitive_is_never_sent():
+    leaf = A.FoldAction()  # 28 cm outward from a point near the right edge leaves the table
+    states = {"edge": S.flat_bag(centre=(225, 128), size=(50, 40)).labels}
+    leaf, backend = run_leaf(leaf, "edge", states)
+    assert backend.executed == []
+    assert leaf.status == Status.FAILURE
+    assert "outside the workspace" in leaf.feedback_message
+
+
+def test_interrupt_cancels_the_running_skill():
+    backend = ScriptedBackend(bag_states(), "crumpled", block=True)
+    ctx = make_context(backend, threaded=True)
+    leaf = A.ShakeAction()
+    leaf.setup(context=ctx)
+    leaf.tick_once()
+    assert leaf.status == Status.RUNNING
+    assert backend.started.wait(2.0)
+    leaf.stop(Status.INVALID)  # what py_trees does to a running leaf on interrupt / priority change
+    outcome = leaf.handle.wait(timeout=2.0)
+    assert outcome is not None and outcome.status is OutcomeStatus.CANCELLED
+    ctx.skills.close()
+    assert not any(t.name.startswith("skill") and t.is_alive() for t in threading.enumerate())

@@ -1,0 +1,99 @@
+"""RecentreGuard and ActionBudget on small trees, tick by tick."""
+
+import py_trees
+from py_trees.common import Status
+
+from autobag_bt.decorators import ActionBudget, RecentreGuard
+from autobag_bt.leaves.actions import ShakeAction
+from tests.doubles import ScriptedBackend, bag_states, make_context
+
+
+def setup(root, backend, threaded=False):
+    ctx = make_context(backend, threaded=threaded)
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(context=ctx)
+    return tree, ctx
+
+
+def budget(n, child):
+    b = ActionBudget(child=child)
+    b.setup_ports(port_remappings={"max_actions": f"{py_trees.ports.CONST_PREFIX}{n}"})
+    return b
+
+
+def test_guard_recentres_an_off_centre_bag_first():
+    backend = ScriptedBackend(bag_states(), "off_centre", transitions={"Recenter": "crumpled"})
+    guard = RecentreGuard(child=ShakeAction())
+    tree, _ = setup(guard, backend)
+    tree.tick()
+    assert backend.kinds() == ["Recenter", "Shake"]
+    assert guard.status == Status.SUCCESS
+    assert guard.recentred == 1
+
+
+def test_guard_leaves_a_centred_bag_alone():
+    backend = ScriptedBackend(bag_states(), "crumpled")
+    guard = RecentreGuard(child=ShakeAction())
+    tree, _ = setup(guard, backend)
+    tree.tick()
+    assert backend.kinds() == ["Shake"]
+    assert guard.recentred == 0
+
+
+def test_guard_is_running_while_recenter_runs_then_runs_child():
+    backend = ScriptedBackend(bag_states(), "off_centre", transitions={"Recenter": "crumpled"})
+    guard = RecentreGuard(child=ShakeAction())
+    tree, ctx = setup(guard, backend, threaded=True)
+    for _ in range(200):
+        tree.tick()
+        if guard.status != Status.RUNNING:
+            break
+        ctx.skills.active and ctx.skills.active.wait(1.0)
+    ctx.skills.close()
+    assert backend.kinds() == ["Recenter", "Shake"]
+    assert guard.status == Status.SUCCESS
+
+
+def test_budget_stops_after_max_actions_and_flags_it():
+    backend = ScriptedBackend(bag_states(), "crumpled")
+    root = budget(3, py_trees.decorators.Repeat(name="forever", child=ShakeAction(), num_success=100))
+    tree, ctx = setup(root, backend)
+    for _ in range(10):
+        tree.tick()
+        if root.status != Status.RUNNING:
+            break
+    assert backend.kinds() == ["Shake"] * 3
+    assert root.status == Status.FAILURE
+    assert ctx.flags["budget_exhausted"] is True
+    assert root.decorated.status == Status.INVALID  # the child was halted
+
+
+def test_budget_refuses_an_action_starting_in_the_same_tick():
+    backend = ScriptedBackend(bag_states(), "crumpled")
+    seq = py_trees.composites.Sequence(
+        name="four", memory=True, children=[ShakeAction(name=f"Shake {i}") for i in range(4)]
+    )
+    root = budget(3, seq)
+    tree, ctx = setup(root, backend)
+    tree.tick()
+    assert len(backend.executed) == 3
+    assert root.status == Status.FAILURE
+    assert "spent" in seq.children[3].feedback_message
+
+
+def test_recenter_is_not_counted():
+    backend = ScriptedBackend(
+        bag_states(), "off_centre", transitions={"Recenter": "crumpled", "Shake": ["off_centre", "crumpled"]}
+    )
+    seq = py_trees.composites.Sequence(
+        name="two",
+        memory=True,
+        children=[RecentreGuard(name=f"guard {i}", child=ShakeAction(name=f"Shake {i}")) for i in range(2)],
+    )
+    root = budget(2, seq)
+    tree, ctx = setup(root, backend)
+    tree.tick()
+    assert backend.kinds() == ["Recenter", "Shake", "Recenter", "Shake"]
+    assert root.status == Status.SUCCESS
+    assert root.spent == 2
+    assert "budget_exhausted" not in ctx.flags
