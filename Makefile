@@ -1,0 +1,42 @@
+# Two commands do all set-up on a fresh machine:
+#   make run    one MuJoCo AutoBag trial (writes runs/demo/)
+#   make test   the test suite
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+PYTHON ?= python3
+
+.PHONY: install deps run test lint bench docs clean
+
+# System packages: Graphviz renders `autobag-bt dot -o x.png`; EGL (Mesa) renders MuJoCo offscreen.
+deps:
+	@command -v dot >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq graphviz libegl1 libgl1-mesa-dri >/dev/null; \
+	  else echo "Graphviz 'dot' missing: sudo apt-get install graphviz" >&2; exit 1; fi; }
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[mujoco,dev]'
+	touch $@
+
+install: deps $(STAMP)
+
+run: install
+	MUJOCO_GL=egl $(VENV)/bin/autobag-bt run trees/autobag.yaml --backend mujoco --perception oracle \
+	  --bag train1 --seed 0 --out runs/demo
+
+test: install
+	MUJOCO_GL=egl $(PY) -m pytest -q
+
+lint: install
+	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .
+
+bench: install
+	$(PY) benchmarks/tick_overhead.py
+
+docs: install
+	$(VENV)/bin/autobag-bt nodes --markdown > docs/nodes.md
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache
