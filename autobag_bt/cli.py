@@ -65,8 +65,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_dot(args: argparse.Namespace) -> int:
     """Write the tree as Graphviz DOT (stdout), or PNG/SVG/DOT by the output's suffix."""
-    root = _load(args.file)
-    graph = py_trees.display.dot_tree(root, collapse_decorators=False)
+    from autobag_bt.display import dot_graph
+
+    graph = dot_graph(_load(args.file))
     if args.output is None:
         sys.stdout.write(graph.to_string())
         return EXIT_OK

@@ -9,6 +9,7 @@ looks sees the new state.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -36,6 +37,8 @@ class Context:
         calibration: Metric normalisers; defaults to the backend's.
         flags: Facts nodes report for the run log and the judge, e.g.
             ``"budget_exhausted"``.
+        on_frame: Called with each newly captured frame (the run log uses it to record
+            the state after each action).
     """
 
     backend: Backend
@@ -45,6 +48,7 @@ class Context:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     calibration: BagCalibration | None = None
     flags: dict[str, Any] = field(default_factory=dict)
+    on_frame: list[Callable[[Observation], None]] = field(default_factory=list)
     _observation: Observation | None = field(default=None, init=False, repr=False)
     _metrics: tuple[int, BagMetrics] | None = field(default=None, init=False, repr=False)
 
@@ -76,6 +80,8 @@ class Context:
                     "runs: use memory: true on composites above action leaves"
                 )
             self._observation = self.backend.observe(ground_truth=self.perception.needs_ground_truth)
+            for cb in self.on_frame:
+                cb(self._observation)
         return self._observation
 
     def segmentation(self) -> Segmentation:

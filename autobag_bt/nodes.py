@@ -208,8 +208,20 @@ def _oneshot(name: str, child: py_trees.behaviour.Behaviour, policy: str) -> py_
 
 def _register_builtins() -> None:
     C, D = NodeKind.COMPOSITE, NodeKind.DECORATOR  # noqa: N806
-    _builtin("Sequence", py_trees.composites.Sequence, C, {"memory": _MEMORY})
-    _builtin("Selector", py_trees.composites.Selector, C, {"memory": _MEMORY})
+    _builtin(
+        "Sequence",
+        py_trees.composites.Sequence,
+        C,
+        {"memory": _MEMORY},
+        doc="Tick children in order; fail at the first FAILURE, succeed when all succeed (py_trees).",
+    )
+    _builtin(
+        "Selector",
+        py_trees.composites.Selector,
+        C,
+        {"memory": _MEMORY},
+        doc="Tick children in priority order; succeed at the first SUCCESS, fail when all fail (py_trees).",
+    )
     _builtin(
         "Parallel",
         _parallel,
@@ -231,18 +243,22 @@ def _register_builtins() -> None:
         py_trees.decorators.Retry,
         D,
         {"num_failures": ParamInfo(int, required=True, description="Failures before giving up.", **count)},
+        doc="Re-run the child after each FAILURE, up to num_failures times (py_trees.decorators.Retry).",
     )
     _builtin(
         "Repeat",
         py_trees.decorators.Repeat,
         D,
         {"num_success": ParamInfo(int, required=True, description="Successes before succeeding.", **count)},
+        doc="Re-run the child after each SUCCESS until num_success; fail on its first FAILURE "
+        "(py_trees.decorators.Repeat).",
     )
     _builtin(
         "Timeout",
         py_trees.decorators.Timeout,
         D,
         {"duration": ParamInfo(float, required=True, minimum=0.0, unit="s", description="Time limit.")},
+        doc="Fail and halt the child if it runs longer than duration (py_trees.decorators.Timeout).",
     )
     _builtin(
         "OneShot",
@@ -259,16 +275,16 @@ def _register_builtins() -> None:
         },
         doc="OneShot: run the child until it completes once, then keep returning that result.",
     )
-    for simple in (
-        "Inverter",
-        "SuccessIsFailure",
-        "FailureIsSuccess",
-        "FailureIsRunning",
-        "RunningIsFailure",
-        "RunningIsSuccess",
-        "SuccessIsRunning",
+    for simple, doc in (
+        ("Inverter", "SUCCESS becomes FAILURE and FAILURE becomes SUCCESS."),
+        ("SuccessIsFailure", "SUCCESS becomes FAILURE (with Retry: loop again after the child succeeded)."),
+        ("FailureIsSuccess", "FAILURE becomes SUCCESS."),
+        ("FailureIsRunning", "FAILURE becomes RUNNING."),
+        ("RunningIsFailure", "RUNNING becomes FAILURE."),
+        ("RunningIsSuccess", "RUNNING becomes SUCCESS."),
+        ("SuccessIsRunning", "SUCCESS becomes RUNNING."),
     ):
-        _builtin(simple, getattr(py_trees.decorators, simple), D)
+        _builtin(simple, getattr(py_trees.decorators, simple), D, doc=f"{doc} (py_trees.decorators.{simple})")
     for leaf, doc in (("Success", "always succeeds"), ("Failure", "always fails"), ("Running", "always runs")):
         _builtin(leaf, getattr(py_trees.behaviours, leaf), NodeKind.LEAF, doc=f"{leaf}: {doc} (py_trees.behaviours).")
 

@@ -19,6 +19,7 @@ import py_trees
 from py_trees.common import Status
 
 from autobag_bt.context import Context
+from autobag_bt.display import dot_graph
 from autobag_bt.runlog import RunLog
 from autobag_bt.skills import ActionRecord
 
@@ -92,6 +93,7 @@ class TrialRunner:
         self.on_action: list[Callable[[ActionRecord], None]] = []
         self._logged = 0
         self._last_line = ""
+        context.on_frame.append(self._log_finished)
 
     def run(self, extra: dict[str, Any] | None = None) -> RunResult:
         """Run to the end and return the summary (also written as ``result.json``)."""
@@ -100,7 +102,7 @@ class TrialRunner:
         self.tree.setup(timeout=15.0, context=self.context)
         if self.log is not None:
             self.log.event("start", **(extra or {}))
-            (self.log.dir / "tree.dot").write_text(py_trees.display.dot_tree(self.tree.root).to_string())
+            (self.log.dir / "tree.dot").write_text(dot_graph(self.tree.root).to_string())
         try:
             while True:
                 self.tree.tick()
@@ -125,6 +127,9 @@ class TrialRunner:
             raise
         finally:
             self._after_tick()
+            if self.context.skills.active is None:
+                self.context.invalidate()
+                self._log_finished(self.context.observation())  # the state after the last action
             result = self._result(status, message, time.time() - t0, extra)
             if self.log is not None:
                 self.log.event("end", **result.to_dict())
@@ -143,13 +148,18 @@ class TrialRunner:
             if active is not None:
                 active.wait(timeout=10.0)
 
+    def _log_finished(self, _frame: object = None) -> None:
+        """Log every finished, not yet logged action against the frame just captured."""
+        records = self.context.skills.records
+        while self._logged < len(records) and records[self._logged].outcome is not None:
+            record = records[self._logged]
+            self._logged += 1
+            self._log_action(record)
+
     def _after_tick(self) -> None:
         if self.log is not None:
             self.log.tick(self.tree)
         records = self.context.skills.records
-        while self._logged < len(records) and records[self._logged].outcome is not None:
-            self._log_action(records[self._logged])
-            self._logged += 1
         counted = sum(r.counted for r in records)
         tip = self.tree.root.tip()
         self._print(
@@ -164,7 +174,7 @@ class TrialRunner:
             return
         fields: dict[str, Any] = record.to_dict()
         try:
-            obs = self.context.observation()
+            obs = self.context.observation()  # the frame just captured after the action
             seg = self.context.segmentation()
             m = self.context.metrics()
             fields["metrics_after"] = {

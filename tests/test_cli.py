@@ -1,0 +1,105 @@
+"""The autobag-bt command: exit codes, outputs, and bad input changing nothing."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from autobag_bt import backend as backend_module
+from autobag_bt.cli import main
+from tests.doubles import ScriptedBackend, bag_states
+
+TREE = "trees/autobag.yaml"
+
+
+def test_validate_ok(capsys):
+    assert main(["validate", TREE]) == 0
+    assert "ok" in capsys.readouterr().out
+
+
+def test_validate_bad_file_exits_2_with_file_and_line(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("version: 1\ntree:\n  type: Sequense\n  memory: true\n  children: [{type: Lift}]\n")
+    assert main(["validate", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}:3" in err and "Sequence" in err
+
+
+def test_dot_shows_every_primitive_and_both_decorators(capsys):
+    assert main(["dot", TREE]) == 0
+    dot = capsys.readouterr().out
+    for kind in ("Shake", "Compress", "Flip", "Rotate", "Dilate", "PinPull", "InsertObjects", "Lift"):
+        assert f"({kind})" in dot or f"label={kind}," in dot, kind
+    assert "(ActionBudget)" in dot and "(RecentreGuard)" in dot
+
+
+@pytest.mark.parametrize("suffix", [".dot", ".svg", ".png"])
+def test_dot_writes_files(tmp_path, suffix):
+    out = tmp_path / f"tree{suffix}"
+    assert main(["dot", TREE, "-o", str(out)]) == 0
+    assert out.stat().st_size > 100
+
+
+def test_nodes_lists_every_leaf(capsys):
+    assert main(["nodes"]) == 0
+    out = capsys.readouterr().out
+    for name in ("UpwardOpening", "OpeningReady", "BagAreaBelow", "Shake", "Dilate", "ActionBudget", "RecentreGuard"):
+        assert name in out
+
+
+def test_docs_node_catalogue_is_current(capsys):
+    main(["nodes", "--markdown"])
+    committed = (Path(__file__).resolve().parents[1] / "docs" / "nodes.md").read_text()
+    assert capsys.readouterr().out == committed, "regenerate with: autobag-bt nodes --markdown > docs/nodes.md"
+
+
+class _EP:
+    def __init__(self, factory):
+        self.factory = factory
+
+    def load(self):
+        return self.factory
+
+
+@pytest.fixture
+def scripted_backend(monkeypatch):
+    made = []
+
+    def factory(**options):
+        b = ScriptedBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"})
+        b.options = options
+        made.append(b)
+        return b
+
+    monkeypatch.setattr(backend_module, "registered_backends", lambda: {"scripted": _EP(factory)})
+    return made
+
+
+def test_run_writes_result_json(tmp_path, scripted_backend):
+    out = tmp_path / "run"
+    rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "7", "--out", str(out)])
+    assert rc == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "success" and result["seed"] == 7 and result["actions"] == 6
+    assert scripted_backend[0].options == {"seed": 7}
+    assert scripted_backend[0].stopped >= 1  # close() leaves the robot stopped
+
+
+def test_run_unknown_backend_lists_registered(tmp_path, scripted_backend, capsys):
+    assert main(["run", TREE, "--backend", "scriptd", "--perception", "oracle", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "Did you mean 'scripted'" in err and "Registered backends: scripted" in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_run_without_perception_says_how_to_choose(tmp_path, scripted_backend, capsys):
+    assert main(["run", TREE, "--backend", "scripted", "--out", str(tmp_path / "r")]) == 2
+    assert "--perception oracle" in capsys.readouterr().err
+    assert not scripted_backend and not (tmp_path / "r").exists()
+
+
+def test_run_bad_tree_runs_nothing(tmp_path, scripted_backend):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("version: 1\ntree: {type: Lift, height: 9.0}\n")
+    assert main(["run", str(bad), "--backend", "scripted", "--perception", "oracle", "--out", str(tmp_path / "r")]) == 2
+    assert not scripted_backend and not (tmp_path / "r").exists()
