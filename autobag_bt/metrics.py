@@ -158,7 +158,8 @@ def compute_metrics(seg: Segmentation, calibration: BagCalibration) -> BagMetric
     major_len = minor_len = 0.0
     if rim_pixels:
         pts = cv2.findNonZero(rim_mask).reshape(-1, 2)
-        rim_centroid = (float(pts[:, 0].mean()), float(pts[:, 1].mean()))
+        cu, cv = pts.mean(axis=0)
+        rim_centroid = (float(cu), float(cv))
         hull = cv2.convexHull(pts)
         hull_area = float(cv2.contourArea(hull))
         rim_hull = hull.reshape(-1, 2).astype(np.float64)
