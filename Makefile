@@ -37,6 +37,7 @@ bench: install
 
 docs: install
 	$(VENV)/bin/autobag-bt nodes --markdown > docs/nodes.md
+	$(VENV)/bin/autobag-bt nodes --parameters > docs/parameters.md
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -77,3 +77,57 @@ def catalogue_markdown() -> str:
                     out.append(f"| `{name}` | {typ} | {_default(p)} | {_allowed(p)} | {p.description} |")
                 out.append("")
     return "\n".join(out)
+
+
+def _attribute_docs(cls: type) -> dict[str, str]:
+    """Parse the ``Attributes:`` section of a Google-style class docstring."""
+    import inspect
+
+    doc = inspect.getdoc(cls) or ""
+    out: dict[str, str] = {}
+    current = None
+    in_attrs = False
+    for line in doc.splitlines():
+        if line.strip() == "Attributes:":
+            in_attrs = True
+            continue
+        if not in_attrs:
+            continue
+        if line.startswith("    ") and not line.startswith("        ") and ":" in line:
+            current, text = line.strip().split(":", 1)
+            out[current] = text.strip()
+        elif line.startswith("        ") and current:
+            out[current] += " " + line.strip()
+        elif line.strip() and not line.startswith(" "):
+            break
+    return out
+
+
+def parameters_markdown() -> str:
+    """Markdown table of every paper parameter (``docs/parameters.md``)."""
+    import dataclasses
+    import inspect
+
+    from autobag_bt import params
+
+    out = [
+        "# Parameters",
+        "",
+        "Generated from `autobag_bt/params.py` (`PAPER`) by `make docs`; do not edit by hand.",
+        "Values marked *not in the paper* are this project's choices, with the reason.",
+        "",
+        (inspect.getdoc(params) or "").split("\n\n", 1)[1] if "\n\n" in (inspect.getdoc(params) or "") else "",
+        "",
+    ]
+    for group in dataclasses.fields(params.PAPER):
+        value = getattr(params.PAPER, group.name)
+        cls = type(value)
+        out += [f"## `{group.name}`: {(inspect.getdoc(cls) or '').splitlines()[0]}", ""]
+        out += ["| field | value | meaning |", "|---|---|---|"]
+        docs = _attribute_docs(cls)
+        for f in dataclasses.fields(value):
+            v = getattr(value, f.name)
+            shown = f"{v:.6g}" if isinstance(v, float) else str(v)
+            out.append(f"| `{f.name}` | {shown} | {docs.get(f.name, '')} |")
+        out.append("")
+    return "\n".join(out)

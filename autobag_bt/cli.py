@@ -88,9 +88,12 @@ def cmd_dot(args: argparse.Namespace) -> int:
 
 def cmd_nodes(args: argparse.Namespace) -> int:
     """List node types with their parameters."""
-    from autobag_bt.catalogue import catalogue_markdown, catalogue_text
+    from autobag_bt.catalogue import catalogue_markdown, catalogue_text, parameters_markdown
 
-    sys.stdout.write(catalogue_markdown() if args.markdown else catalogue_text())
+    if args.parameters:
+        sys.stdout.write(parameters_markdown())
+    else:
+        sys.stdout.write(catalogue_markdown() if args.markdown else catalogue_text())
     return EXIT_OK
 
 
@@ -176,6 +179,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     n = sub.add_parser("nodes", help="list node types and their parameters", description=cmd_nodes.__doc__)
     n.add_argument("--markdown", action="store_true", help="print the catalogue as Markdown (docs/nodes.md)")
+    n.add_argument("--parameters", action="store_true", help="print the paper parameters as Markdown")
     n.set_defaults(func=cmd_nodes)
 
     r = sub.add_parser("run", help="run a tree on a backend", description=cmd_run.__doc__)

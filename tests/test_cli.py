@@ -53,6 +53,12 @@ def test_docs_node_catalogue_is_current(capsys):
     assert capsys.readouterr().out == committed, "regenerate with: autobag-bt nodes --markdown > docs/nodes.md"
 
 
+def test_docs_parameters_are_current(capsys):
+    main(["nodes", "--parameters"])
+    committed = (Path(__file__).resolve().parents[1] / "docs" / "parameters.md").read_text()
+    assert capsys.readouterr().out == committed, "regenerate with: make docs"
+
+
 class _EP:
     def __init__(self, factory):
         self.factory = factory
