@@ -50,20 +50,22 @@ class Segmentation:
         """Boolean mask of the given classes."""
         return np.isin(self.labels, [int(c) for c in classes])
 
+    # Comparisons use plain ints: comparing an array with an IntEnum is ~10x slower.
+
     @property
     def bag(self) -> np.ndarray:
         """Every pixel of the bag: bag, rim and handle classes."""
-        return self.labels != SegClass.BACKGROUND
+        return self.labels != int(SegClass.BACKGROUND)
 
     @property
     def rim(self) -> np.ndarray:
         """Rim pixels."""
-        return self.labels == SegClass.RIM
+        return self.labels == int(SegClass.RIM)
 
     @property
     def handles(self) -> np.ndarray:
         """Handle pixels."""
-        return self.labels == SegClass.HANDLE
+        return self.labels == int(SegClass.HANDLE)
 
 
 @runtime_checkable

@@ -56,7 +56,8 @@ class ScriptedBackend:
         self.outcomes = {k: list(v) for k, v in (outcomes or {}).items()}
         self._calibration = calibration or S.calibration()
         h, w = self.states[initial].shape
-        self._camera = CameraModel.top_down(w, h, 0.90, 0.70)
+        # Square pixels (3.5 mm): the image spans the table's 90 cm width and sees past its 70 cm depth.
+        self._camera = CameraModel.top_down(w, h, 0.90, 0.90 * h / w)
         self._workspace = Workspace()
         self.block = block
         self.executed: list[Primitive] = []

@@ -1,5 +1,6 @@
 """Each action leaf alone: it builds the right primitive from the frame and reports its outcome."""
 
+import math
 import threading
 
 import py_trees

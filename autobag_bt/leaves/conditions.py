@@ -61,15 +61,20 @@ class OpeningReady(_OpeningCheck):
 
 @register_node(NodeKind.CONDITION)
 class HandlesVisible(Condition):
-    """At least one handle is visible (enough handle-class pixels)."""
+    """At least one handle is visible: a connected handle region of at least ``min_pixels``.
+
+    The same rule as the grasp selection of Shake and Pin-Pull, so "visible" means "graspable".
+    """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
         "min_pixels": ParamInfo(int, default_value=_T.handle_min_pixels, minimum=1, unit="px"),
     }
 
     def check(self) -> tuple[bool, str]:  # noqa: D102
-        n, k = self.ctx.metrics().handle_pixels, self.get_input("min_pixels")
-        return n >= k, f"{n} handle px ({'>=' if n >= k else '<'} {k})"
+        from autobag_bt.grasping import visible_handles
+
+        handles = visible_handles(self.ctx.segmentation(), self.get_input("min_pixels"))
+        return bool(handles), f"{len(handles)} handle(s) of >= {self.get_input('min_pixels')} px"
 
 
 @register_node(NodeKind.CONDITION)
