@@ -77,10 +77,9 @@ def test_compress_and_dilate_defaults():
 def test_rotate_aligns_the_minor_axis():
     states = {"tilted": S.open_bag(rim_axes=(40, 14), angle_deg=30).labels}
     _, backend = run_leaf(A.RotateAction(), "tilted", states)
-    assert (
-        abs(abs(backend.executed[0].gamma) - 3.14159 / 6) < 0.1
-        or abs(abs(backend.executed[0].gamma) - 3.14159 / 3) < 0.1
-    )
+    # major axis drawn 30 deg clockwise on screen: the minor axis is 60 deg counter-clockwise
+    # of horizontal, so the smallest rotation about +z is -60 deg
+    assert abs(backend.executed[0].gamma + math.pi / 3) < 0.03
 
 
 def test_pin_pull_arm_parameter_chooses_the_pulling_side():
