@@ -1,0 +1,85 @@
+"""The judge: the paper's trial measures and failure modes from ground-truth facts."""
+
+import pytest
+
+from autobag_bt.judge import FailureMode, Judge, failure_mode
+from autobag_bt.loader import load_tree
+from tests.doubles import ScriptedBackend, bag_states, make_context
+
+
+def mode(**kw):
+    base = {"open_bag": True, "placed": 2, "contained": 2, "objects": 2, "lifted": True, "in_workspace": True}
+    return failure_mode(**{**base, **kw})
+
+
+@pytest.mark.parametrize(
+    ("facts", "expected"),
+    [
+        ({}, None),
+        ({"open_bag": False, "placed": 0, "contained": 0}, FailureMode.A),
+        ({"in_workspace": False, "contained": 0}, FailureMode.B),
+        ({"placed": 1, "contained": 1}, FailureMode.C),
+        ({"placed": 2, "contained": 1}, FailureMode.D),
+        ({"lifted": False, "contained": 0}, FailureMode.E),
+    ],
+)
+def test_failure_modes(facts, expected):
+    assert mode(**facts) == expected
+
+
+class TruthBackend(ScriptedBackend):
+    """Scripted backend that also answers the judge's questions."""
+
+    def __init__(self, *a, placed=2, contained=2, lifted=True, **kw):
+        super().__init__(*a, **kw)
+        self.answers = {"placed": placed, "contained": contained, "lifted": lifted}
+
+    def objects_in_opening(self):
+        return self.answers["placed"]
+
+    def objects_in_bag(self):
+        return self.answers["contained"]
+
+    def bag_lifted(self):
+        return self.answers["lifted"]
+
+    def bag_in_workspace(self):
+        return True
+
+
+def judged_run(backend):
+    import py_trees
+
+    ctx = make_context(backend)
+    judge = Judge(backend, objects=2)
+    ctx.skills.on_end.append(judge.on_action)
+    tree = py_trees.trees.BehaviourTree(load_tree("trees/autobag.yaml"))
+    tree.setup(context=ctx)
+    for _ in range(500):
+        tree.tick()
+        if tree.root.status.value in ("SUCCESS", "FAILURE"):
+            break
+    return judge.verdict()
+
+
+def test_full_success_on_the_tree():
+    v = judged_run(TruthBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"}))
+    assert v.open_bag and v.placed == 2 and v.contained == 2
+    assert v.success_n1 and v.success_n2 and v.failure_mode is None
+    assert v.actions == 6  # Rotate, Dilate, Insert, 2 Pin-Pull, Lift
+
+
+def test_one_bottle_falls_out():
+    v = judged_run(
+        TruthBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"}, contained=1)
+    )
+    assert v.success_n1 and not v.success_n2 and v.failure_mode is FailureMode.D
+
+
+def test_budget_spent_is_mode_a_and_counts_no_placed_objects():
+    v = judged_run(
+        TruthBackend(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0, contained=0)
+    )
+    assert not v.open_bag and v.placed == 0 and v.contained == 0
+    assert v.failure_mode is FailureMode.A
+    assert v.to_dict()["failure_mode"] == "A"
