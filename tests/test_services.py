@@ -1,0 +1,123 @@
+"""Perception service, skill runner, workspace, camera and backend registry."""
+
+import numpy as np
+import pytest
+
+from autobag_bt.backend import CancelToken, Outcome, OutcomeStatus, UnknownBackendError, load_backend
+from autobag_bt.camera import CameraModel
+from autobag_bt.perception import OraclePerception, PerceptionService, load_model
+from autobag_bt.primitives import ALL_PRIMITIVES, Dilate, Fold, Lift, Recenter, Shake
+from autobag_bt.skills import SkillRunner
+from autobag_bt.workspace import Workspace
+from tests.doubles import ScriptedBackend, bag_states
+
+
+def backend(**kw):
+    return ScriptedBackend(bag_states(), "flat", **kw)
+
+
+def test_perception_runs_once_per_frame():
+    b = backend()
+    svc = PerceptionService(OraclePerception())
+    obs = b.observe()
+    assert svc.segment(obs) is svc.segment(obs)
+    svc.segment(b.observe())
+    assert svc.calls == 2
+
+
+def test_oracle_refuses_frames_without_ground_truth():
+    obs = backend().observe()
+    obs = type(obs)(rgb=obs.rgb, camera=obs.camera, index=obs.index)
+    with pytest.raises(ValueError, match="only the simulator"):
+        OraclePerception().segment(obs)
+
+
+def test_unknown_perception_model_lists_known():
+    with pytest.raises(LookupError, match="Did you mean 'oracle'"):
+        load_model("oracel")
+
+
+def test_unknown_backend_lists_registered_and_how_to_register():
+    with pytest.raises(UnknownBackendError, match="Registered backends: .*mujoco") as e:
+        load_backend("mujocco")
+    assert "Did you mean 'mujoco'" in str(e.value) and "entry-points" in str(e.value)
+
+
+def test_workspace_refusal_is_recorded_and_never_sent():
+    b = backend()
+    runner = SkillRunner(b, threaded=False)
+    outcome = runner.run(Shake(point=(-500.0, 10.0)), node="test")
+    assert outcome.status is OutcomeStatus.REFUSED and "outside the workspace" in outcome.message
+    assert b.executed == [] and runner.records[0].outcome is outcome
+
+
+def test_planning_error_sends_the_robot_home_and_goes_on():
+    b = backend(outcomes={"Shake": [OutcomeStatus.PLANNING_ERROR]})
+    runner = SkillRunner(b, threaded=False)
+    assert runner.run(Shake(point=(128.0, 128.0))).status is OutcomeStatus.PLANNING_ERROR
+    assert b.homed == 1
+    assert runner.run(Shake(point=(128.0, 128.0))).ok
+
+
+def test_backend_exception_becomes_a_fault_outcome():
+    class Broken(ScriptedBackend):
+        def execute(self, primitive, cancel: CancelToken) -> Outcome:
+            raise RuntimeError("controller lost")
+
+    runner = SkillRunner(Broken(bag_states(), "flat"), threaded=True)
+    outcome = runner.run(Shake(point=(128.0, 128.0)))
+    runner.close()
+    assert outcome.status is OutcomeStatus.FAULT and "controller lost" in outcome.message
+
+
+def test_one_primitive_at_a_time():
+    b = backend(block=True)
+    runner = SkillRunner(b, threaded=True)
+    runner.start(Shake(point=(128.0, 128.0)), node="first")
+    with pytest.raises(RuntimeError, match="still running"):
+        runner.start(Shake(point=(128.0, 128.0)), node="second")
+    runner.close()
+    assert runner.records[0].outcome.status is OutcomeStatus.CANCELLED
+
+
+def test_camera_round_trip_and_scale():
+    cam = CameraModel.top_down(160, 120, 0.9, 0.675)
+    px = np.array([[0.0, 0.0], [159.0, 119.0], [80.0, 60.0]])
+    assert np.allclose(cam.table_to_pixel(cam.pixel_to_table(px)), px)
+    assert cam.metres_per_pixel() == pytest.approx(0.9 / 160)
+    x, y = cam.pixel_to_table((0.0, 0.0))
+    assert x < 0 < y  # row 0 is the far edge (+y), column 0 the left (-x)
+
+
+def test_workspace_checks_every_point_a_primitive_visits():
+    cam = CameraModel.top_down(160, 120, 0.9, 0.675)
+    ws = Workspace()
+    assert ws.check(Recenter(point=(80.0, 60.0)), cam) is None
+    assert "outside" in ws.check(Fold(point=(150.0, 60.0)), cam)  # 28 cm outward from x = 0.4 m
+    assert "outside" in ws.check(Lift(height=0.9), cam)
+    wide = Dilate(left=(70.0, 60.0), right=(90.0, 60.0), distance=0.5)
+    assert "outside" in ws.check(wide, cam)
+
+
+def test_every_primitive_serialises_with_its_kind():
+    for cls in ALL_PRIMITIVES:
+        assert cls.kind in {
+            "Recenter",
+            "Rotate",
+            "Shake",
+            "Fold",
+            "Compress",
+            "Flip",
+            "Dilate",
+            "PinPull",
+            "InsertObjects",
+            "Lift",
+        }
+    assert Shake(point=(1.0, 2.0)).to_dict() == {
+        "kind": "Shake",
+        "point": [1.0, 2.0],
+        "repetitions": 3,
+        "amplitude": 0.7,
+        "frequency": 0.4,
+        "lift_height": 0.45,
+    }
