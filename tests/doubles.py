@@ -66,6 +66,7 @@ class ScriptedBackend:
         self.homed = 0
         self.frames = 0
         self.started = threading.Event()
+        self._rgb: dict[str, np.ndarray] = {}
 
     @property
     def workspace(self) -> Workspace:  # noqa: D102
@@ -84,8 +85,10 @@ class ScriptedBackend:
 
     def observe(self, *, uv: bool = False, ground_truth: bool = False) -> Observation:  # noqa: D102
         labels = self.states[self.state]
+        if self.state not in self._rgb:
+            self._rgb[self.state] = _PALETTE[labels]
         self.frames += 1
-        return Observation(rgb=_PALETTE[labels], camera=self._camera, index=self.frames, labels=labels.copy())
+        return Observation(rgb=self._rgb[self.state], camera=self._camera, index=self.frames, labels=labels)
 
     def execute(self, primitive: Primitive, cancel: CancelToken) -> Outcome:  # noqa: D102
         self.executed.append(primitive)
