@@ -1,0 +1,73 @@
+"""Milliseconds per frame of sim.render.SceneRenderer: rgb, uv, labels, the rgb + uv pair, render_all.
+
+Usage: python benchmarks/render_speed.py [--repeats 50] [--sizes 160x120 640x480]
+
+Renders sim.render's demo scene (a two-layer bag of 508 vertices, an occluder, a bottle, a
+gripper) with shadows off, one GL context per renderer reused for every frame. Prints the
+median and 90th percentile over the repeats, plus the cost of labelling the UV frame with
+autobag_bt.uv_labels (what data collection does per pair).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Callable
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np  # noqa: E402
+
+from autobag_bt.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv  # noqa: E402
+from sim.render import SceneRenderer, load_demo_scene  # noqa: E402
+
+
+def timed(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Median and 90th percentile of ``fn``'s wall time in ms, after 3 warm-up calls."""
+    for _ in range(3):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return float(np.median(times)), float(np.percentile(times, 90))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=50)
+    parser.add_argument("--sizes", nargs="+", default=["160x120", "640x480"])
+    args = parser.parse_args()
+    model, data = load_demo_scene()
+    print(f"MUJOCO_GL={os.environ['MUJOCO_GL']}, {model.nflexvert} bag vertices, {args.repeats} repeats")
+    print(f"{'size':>9} {'call':>14} {'median ms':>10} {'p90 ms':>8}")
+    for size in args.sizes:
+        width, height = (int(v) for v in size.split("x"))
+        with SceneRenderer(model, data, width=width, height=height, seed=0) as r:
+            frames = r.render_all()
+            thresholds = DEFAULT_THRESHOLDS.scaled(width / 160)
+
+            def pair(r: SceneRenderer = r) -> None:
+                r.rgb()
+                r.uv()
+
+            def label_uv(frames=frames, thresholds=thresholds) -> None:
+                mask = bag_mask_from_rgb(frames.rgb, thresholds=thresholds)
+                labels_from_uv(frames.uv, bag_mask=mask, thresholds=thresholds)
+
+            for name, fn in (
+                ("rgb", r.rgb),
+                ("uv", r.uv),
+                ("labels", r.labels),
+                ("rgb+uv pair", pair),
+                ("render_all", r.render_all),
+                ("uv_labels", label_uv),
+            ):
+                median, p90 = timed(fn, args.repeats)
+                print(f"{size:>9} {name:>14} {median:10.2f} {p90:8.2f}")
+
+
+if __name__ == "__main__":
+    main()
