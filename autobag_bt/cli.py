@@ -36,14 +36,15 @@ def _load(path: str, overrides: dict[str, Any] | None = None) -> py_trees.behavi
 
 
 def _parse_sets(items: list[str]) -> dict[str, Any]:
-    import yaml
+    """Parse NAME=VALUE pairs; values are read as YAML 1.2 scalars, as in tree files."""
+    from autobag_bt.loader.source import resolve_plain_scalar
 
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise BadInputError(f"--set expects NAME=VALUE, got '{item}'")
-        out[key] = yaml.safe_load(value)
+        out[key] = resolve_plain_scalar(value)
     return out
 
 

@@ -20,12 +20,14 @@ from __future__ import annotations
 
 import difflib
 import enum
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import py_trees
 import py_trees.ports
+import py_trees.ports_utils
 from py_trees.ports import PortInformation
 
 
@@ -57,6 +59,9 @@ class ParamInfo(PortInformation):
 
         """
         t = self.data_type
+        if typing.get_origin(t) is not None:  # list[float] etc.: isinstance cannot take them
+            ok = py_trees.ports_utils.is_instance_of_type(value, t)
+            return None if ok else f"expected {_type_name(t)}, got {type(value).__name__} {value!r}"
         if t is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if t in (int, float) and isinstance(value, bool) or not isinstance(value, t):

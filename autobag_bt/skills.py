@@ -70,7 +70,7 @@ class SkillHandle:
 
     record: ActionRecord
     _token: CancelToken = field(default_factory=CancelToken)
-    _future: concurrent.futures.Future[Outcome] | None = None
+    _ended: threading.Event = field(default_factory=threading.Event)
 
     @property
     def done(self) -> bool:
@@ -88,8 +88,7 @@ class SkillHandle:
 
     def wait(self, timeout: float | None = None) -> Outcome | None:
         """Block until it ends (or ``timeout`` s pass); return the outcome if ended."""
-        if self._future is not None:
-            concurrent.futures.wait([self._future], timeout=timeout)
+        self._ended.wait(timeout)
         return self.record.outcome
 
 
@@ -153,10 +152,9 @@ class SkillRunner:
         if reason is not None:
             self._finish(handle, Outcome(OutcomeStatus.REFUSED, reason))
         elif self._pool is None:
-            self._finish(handle, self._execute(handle))
+            self._run(handle)
         else:
-            handle._future = self._pool.submit(self._execute, handle)
-            handle._future.add_done_callback(lambda f: self._finish(handle, _result(f)))
+            self._pool.submit(self._run, handle)
         return handle
 
     def run(self, primitive: Primitive, node: str = "") -> Outcome:
@@ -166,18 +164,29 @@ class SkillRunner:
         assert outcome is not None
         return outcome
 
-    def _execute(self, handle: SkillHandle) -> Outcome:
-        outcome = self.backend.execute(handle.record.primitive, handle._token)
-        if outcome.status is OutcomeStatus.PLANNING_ERROR and self.home_on_planning_error:
-            home = self.backend.home()
-            outcome = Outcome(outcome.status, outcome.message, {**outcome.data, "homed": home.ok})
-        return outcome
+    def _run(self, handle: SkillHandle) -> None:
+        """Execute and record the outcome, in the thread that executes.
+
+        Finishing here rather than in a future's callback means a KeyboardInterrupt in
+        the main thread can never leave a record without its outcome.
+        """
+        try:
+            outcome = self.backend.execute(handle.record.primitive, handle._token)
+            if outcome.status is OutcomeStatus.PLANNING_ERROR and self.home_on_planning_error:
+                home = self.backend.home()
+                outcome = Outcome(outcome.status, outcome.message, {**outcome.data, "homed": home.ok})
+        except Exception as exc:  # a backend bug must not kill the trial: it is a fault outcome
+            outcome = Outcome(OutcomeStatus.FAULT, f"backend raised {type(exc).__name__}: {exc}")
+        self._finish(handle, outcome)
 
     def _finish(self, handle: SkillHandle, outcome: Outcome) -> None:
         handle.record.finished = time.time()
         handle.record.outcome = outcome
-        for cb in self.on_end:
-            cb(handle.record)
+        try:
+            for cb in self.on_end:
+                cb(handle.record)
+        finally:
+            handle._ended.set()
 
     @property
     def active(self) -> SkillHandle | None:
@@ -197,10 +206,3 @@ class SkillRunner:
         self.stop()
         if self._pool is not None:
             self._pool.shutdown(wait=True)
-
-
-def _result(f: concurrent.futures.Future[Outcome]) -> Outcome:
-    exc = f.exception()
-    if exc is not None:
-        return Outcome(OutcomeStatus.FAULT, f"backend raised {type(exc).__name__}: {exc}")
-    return f.result()
