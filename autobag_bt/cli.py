@@ -104,6 +104,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     from autobag_bt.backend import UnknownBackendError, load_backend
     from autobag_bt.context import Context
+    from autobag_bt.judge import GroundTruth, Judge
+    from autobag_bt.params import PAPER
     from autobag_bt.perception import PerceptionService, load_model
     from autobag_bt.runlog import RunLog
     from autobag_bt.runner import TrialRunner
@@ -124,6 +126,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         options["bag"] = args.bag
     if args.seed is not None:
         options["seed"] = args.seed
+    if args.tier is not None:
+        options["tier"] = args.tier
     try:
         backend = load_backend(args.backend, **options)
     except UnknownBackendError as e:
@@ -140,7 +144,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             skills=skills,
             rng=np.random.default_rng(args.seed),
         )
-        runner = TrialRunner(root, ctx, log=RunLog(out), time_limit=args.time_limit)
+        judge = Judge(backend, objects=PAPER.protocol.objects) if isinstance(backend, GroundTruth) else None
+        runner = TrialRunner(root, ctx, log=RunLog(out), time_limit=args.time_limit, judge=judge)
         result = runner.run(
             extra={
                 "tree": str(args.file),
@@ -190,6 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", metavar="RUN_DIR", help="run directory (default: runs/<date-time>)")
     r.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle' (simulation only)")
     r.add_argument("--bag", default=None, help="bag name for the simulator (train1..train4, test)")
+    r.add_argument("--tier", type=int, choices=(1, 2, 3), default=None, help="initial-state tier (simulator)")
     r.add_argument("--time-limit", type=float, default=None, metavar="S", help="wall-time limit in seconds")
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
     r.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="backend constructor option")

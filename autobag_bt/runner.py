@@ -20,6 +20,7 @@ from py_trees.common import Status
 
 from autobag_bt.context import Context
 from autobag_bt.display import dot_graph
+from autobag_bt.judge import Judge
 from autobag_bt.runlog import RunLog
 from autobag_bt.skills import ActionRecord
 
@@ -72,6 +73,8 @@ class TrialRunner:
         period: Seconds between ticks while a primitive runs.
         time_limit: Wall-time limit (s); ``None`` for none.
         out: Stream for the terminal status line; ``None`` for silence.
+        judge: Judges the trial in the paper's terms (needs a backend with ground
+            truth); its verdict goes into ``result.json``.
     """
 
     def __init__(
@@ -83,6 +86,7 @@ class TrialRunner:
         period: float = 0.02,
         time_limit: float | None = None,
         out: TextIO | None = sys.stderr,
+        judge: Judge | None = None,
     ) -> None:
         self.tree = py_trees.trees.BehaviourTree(root)
         self.context = context
@@ -90,6 +94,9 @@ class TrialRunner:
         self.period = period
         self.time_limit = time_limit
         self.out = out
+        self.judge = judge
+        if judge is not None:
+            context.skills.on_end.append(judge.on_action)
         self.on_action: list[Callable[[ActionRecord], None]] = []
         self._logged = 0
         self._last_line = ""
@@ -199,6 +206,9 @@ class TrialRunner:
 
     def _result(self, status: str, message: str, duration: float, extra: dict[str, Any] | None) -> RunResult:
         records = self.context.skills.records
+        extra = dict(extra or {})
+        if self.judge is not None:
+            extra.update(self.judge.verdict().to_dict())
         return RunResult(
             status=status,
             ticks=self.tree.count,
@@ -207,7 +217,7 @@ class TrialRunner:
             duration_s=duration,
             flags=dict(self.context.flags),
             message=message,
-            extra=dict(extra or {}),
+            extra=extra,
         )
 
     def _print(self, line: str, final: bool = False) -> None:

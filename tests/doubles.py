@@ -123,6 +123,26 @@ class ScriptedBackend:
         return [p.kind for p in self.executed]
 
 
+class TruthBackend(ScriptedBackend):
+    """A scripted backend that also answers the judge (:class:`autobag_bt.judge.GroundTruth`)."""
+
+    def __init__(self, *args, placed: int = 2, contained: int = 2, lifted: bool = True, **kw) -> None:
+        super().__init__(*args, **kw)
+        self.answers = {"placed": placed, "contained": contained, "lifted": lifted}
+
+    def objects_in_opening(self) -> int:  # noqa: D102
+        return self.answers["placed"]
+
+    def objects_in_bag(self) -> int:  # noqa: D102
+        return self.answers["contained"]
+
+    def bag_lifted(self) -> bool:  # noqa: D102
+        return self.answers["lifted"]
+
+    def bag_in_workspace(self) -> bool:  # noqa: D102
+        return True
+
+
 def make_context(backend: ScriptedBackend, *, threaded: bool = False, seed: int = 0) -> Context:
     """A context over the scripted backend with the oracle perception."""
     return Context(

@@ -7,7 +7,7 @@ import pytest
 
 from autobag_bt import backend as backend_module
 from autobag_bt.cli import main
-from tests.doubles import ScriptedBackend, bag_states
+from tests.doubles import TruthBackend, bag_states
 
 TREE = "trees/autobag.yaml"
 
@@ -72,7 +72,7 @@ def scripted_backend(monkeypatch):
     made = []
 
     def factory(**options):
-        b = ScriptedBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"})
+        b = TruthBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"}, contained=1)
         b.options = options
         made.append(b)
         return b
@@ -83,11 +83,29 @@ def scripted_backend(monkeypatch):
 
 def test_run_writes_result_json(tmp_path, scripted_backend):
     out = tmp_path / "run"
-    rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "7", "--out", str(out)])
+    rc = main(
+        [
+            "run",
+            TREE,
+            "--backend",
+            "scripted",
+            "--perception",
+            "oracle",
+            "--seed",
+            "7",
+            "--tier",
+            "2",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     result = json.loads((out / "result.json").read_text())
     assert result["status"] == "success" and result["seed"] == 7 and result["actions"] == 6
-    assert scripted_backend[0].options == {"seed": 7}
+    # the backend has ground truth, so the paper's measures are judged
+    assert result["open_bag"] is True and result["placed"] == 2 and result["contained"] == 1
+    assert result["success_n1"] and not result["success_n2"] and result["failure_mode"] == "D"
+    assert scripted_backend[0].options == {"seed": 7, "tier": 2}
     assert scripted_backend[0].stopped >= 1  # close() leaves the robot stopped
 
 

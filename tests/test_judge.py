@@ -4,7 +4,7 @@ import pytest
 
 from autobag_bt.judge import FailureMode, Judge, failure_mode
 from autobag_bt.loader import load_tree
-from tests.doubles import ScriptedBackend, bag_states, make_context
+from tests.doubles import TruthBackend, bag_states, make_context
 
 
 def mode(**kw):
@@ -25,26 +25,6 @@ def mode(**kw):
 )
 def test_failure_modes(facts, expected):
     assert mode(**facts) == expected
-
-
-class TruthBackend(ScriptedBackend):
-    """Scripted backend that also answers the judge's questions."""
-
-    def __init__(self, *a, placed=2, contained=2, lifted=True, **kw):
-        super().__init__(*a, **kw)
-        self.answers = {"placed": placed, "contained": contained, "lifted": lifted}
-
-    def objects_in_opening(self):
-        return self.answers["placed"]
-
-    def objects_in_bag(self):
-        return self.answers["contained"]
-
-    def bag_lifted(self):
-        return self.answers["lifted"]
-
-    def bag_in_workspace(self):
-        return True
 
 
 def judged_run(backend):

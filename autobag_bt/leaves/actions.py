@@ -7,6 +7,7 @@ primitive. The ``grasp`` parameter switches to the data-collection sampling rule
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 from autobag_bt import grasping
@@ -73,9 +74,9 @@ class RotateAction(PrimitiveAction):
     def make_primitive(self) -> Primitive:  # noqa: D102
         seg, h = self.ctx.segmentation(), self.get_input("lift_height")
         if self.get_input("mode") == "random":
-            gamma = float(self.ctx.rng.uniform(-3.141592653589793, 3.141592653589793))
+            gamma = float(self.ctx.rng.uniform(-math.pi, math.pi))
             return Rotate(point=grasping.sample_on_bag(seg, self.ctx.rng), gamma=gamma, lift_height=h)
-        gamma = grasping.rotation_to_align_minor_axis(self.ctx.metrics())
+        gamma = grasping.rotation_to_align_minor_axis(self.ctx.metrics(), self.ctx.camera)
         return Rotate(point=grasping.bag_centre(seg), gamma=gamma, lift_height=h)
 
 
