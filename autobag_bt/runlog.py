@@ -8,6 +8,7 @@ Layout of a run directory::
                        parameters, outcome, metrics of the frame after it), "end"
       steps/NNN_<kind>.png   overhead frame | segmentation overlay after each action
       tree.dot         the tree as Graphviz DOT
+      trial.mp4        the trial as a video: the step images, one per action (written at the end)
       result.json      summary (written last, also on Ctrl-C and on errors)
 
 Every line is flushed when written, so a crash or Ctrl-C loses nothing already logged.
@@ -78,6 +79,9 @@ class RunLog:
             (self.dir / "steps").mkdir(exist_ok=True)
         self._log: IO[str] = open(self.dir / "log.jsonl", "w", buffering=1)  # noqa: SIM115 - closed in close()
         self._last_snapshot: dict[str, str] | None = None
+        self._video: cv2.VideoWriter | None = None
+        self._video_size: tuple[int, int] | None = None
+        self.video_fps = 2.0
         self.t0 = time.time()
 
     def event(self, kind: str, **fields: Any) -> None:
@@ -100,8 +104,21 @@ class RunLog:
         bar = np.full((22, panel.shape[1], 3), 255, np.uint8)
         cv2.putText(bar, caption[:90], (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
         path = self.dir / "steps" / f"{index:03d}_{kind}.png"
-        cv2.imwrite(str(path), cv2.cvtColor(np.concatenate([bar, panel], axis=0), cv2.COLOR_RGB2BGR))
+        bgr = cv2.cvtColor(np.concatenate([bar, panel], axis=0), cv2.COLOR_RGB2BGR)
+        cv2.imwrite(str(path), bgr)
+        self._video_frame(bgr)
         return path
+
+    def _video_frame(self, bgr: np.ndarray) -> None:
+        """Append a frame to ``trial.mp4`` (opened on the first frame, at that frame's size)."""
+        if self._video is None:
+            h, w = bgr.shape[:2]
+            self._video_size = (w - w % 2, h - h % 2)  # even sizes for MPEG-4
+            self._video = cv2.VideoWriter(
+                str(self.dir / "trial.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), self.video_fps, self._video_size
+            )
+        assert self._video_size is not None
+        self._video.write(cv2.resize(bgr, self._video_size, interpolation=cv2.INTER_AREA))
 
     def write_json(self, name: str, data: dict[str, Any]) -> Path:
         """Write a JSON file in the run directory (atomically)."""
@@ -112,6 +129,9 @@ class RunLog:
         return path
 
     def close(self) -> None:
-        """Flush and close the log."""
+        """Flush and close the log and the video."""
+        if self._video is not None:
+            self._video.release()
+            self._video = None
         if not self._log.closed:
             self._log.close()

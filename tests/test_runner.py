@@ -30,6 +30,10 @@ def test_run_writes_result_log_and_step_images(tmp_path):
     assert any(x["event"] == "tick" for x in lines) and lines[-1]["event"] == "end"
     assert len(list((tmp_path / "steps").glob("*.png"))) == 6
     assert (tmp_path / "tree.dot").read_text().startswith("digraph")
+    import cv2
+
+    video = cv2.VideoCapture(str(tmp_path / "trial.mp4"))
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 6
 
 
 def test_ctrl_c_halts_the_skill_stops_the_robot_and_keeps_the_log(tmp_path):
