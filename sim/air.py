@@ -1,0 +1,198 @@
+"""Air and table friction: the forces MuJoCo does not give a thin film.
+
+MuJoCo has no air, yet the paper's primitives rely on it: a shaken bag billows open and
+a bag pressed down mouth first inflates (Method, Action Primitives: Compress). This
+module adds two external force fields on the bag's vertices, written into
+``qfrc_applied`` every step (``docs/sim.md`` has the derivation and the parameters):
+
+* :class:`AirModel`: quadratic *drag* on every triangle along its normal (a falling
+  sheet of 23 g/m2 reaches ~0.6 m/s, as film does), and an *inflation pressure*: the
+  gauge pressure of air rammed into the mouth, ``0.5 rho max(0, v_mouth . n_mouth)^2``
+  times a gain, held as trapped air that leaks with a time constant; it pushes every
+  body triangle outward along its normal.
+* :class:`TableFriction`: Coulomb-capped viscous friction between film and table. The
+  bag's contacts are MuJoCo *passive* contacts (a penalty force outside the constraint
+  solver, 2-3x faster with self-collision), which are frictionless; this puts the
+  friction back: each vertex resting on the table is slowed tangentially, by at most
+  ``mu`` times its normal load (its weight, plus the press of a pinning finger).
+
+Forces are explicit; both fields limit themselves so that they can never reverse a
+vertex's velocity within one step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.bag import BagMesh
+from sim.metrics import opening
+
+
+@dataclass(frozen=True)
+class AirParams:
+    """Air model parameters.
+
+    Attributes:
+        density: Air density (kg/m^3).
+        drag_coefficient: Normal drag coefficient of a film element (a flat plate: ~1.2).
+        ram_gain: Multiplier on the dynamic pressure rammed into the mouth. 1 is the
+            stagnation pressure; more stands for the air a real bag scoops while it
+            crumples, which a 3 cm mesh cannot.
+        leak_time: Time constant (s) of the trapped air's pressure decay.
+        max_pressure: Upper bound of the gauge pressure (Pa).
+        min_mouth_area: Mouth area (m^2) below which the mouth counts as closed (no ram).
+
+    """
+
+    density: float = 1.2
+    drag_coefficient: float = 1.2
+    ram_gain: float = 3.0
+    leak_time: float = 0.4
+    max_pressure: float = 4.0
+    min_mouth_area: float = 2e-4
+
+
+class AirModel:
+    """Drag and inflation pressure on the bag shell.
+
+    Args:
+        mesh: The bag shell (its triangles, rim ring and body triangles are used).
+        vertex_mass: Mass of one vertex (kg).
+        params: Parameters.
+
+    """
+
+    def __init__(self, mesh: BagMesh, vertex_mass: float, params: AirParams | None = None) -> None:
+        self.params = params or AirParams()
+        self.mesh = mesh
+        self.vertex_mass = vertex_mass
+        self.elements = mesh.elements
+        self.body_elements = mesh.elements[mesh.body]
+        n, t = mesh.nvert, len(mesh.elements)
+        # Scatter matrices: a third of each triangle's force to each of its corners.
+        self._scatter = np.zeros((n, t))
+        for k in range(3):
+            self._scatter[mesh.elements[:, k], np.arange(t)] += 1.0 / 3.0
+        self._body_scatter = self._scatter[:, mesh.body]
+        self.rim = mesh.rim_ring
+        self.pressure = 0.0
+        """Current gauge pressure inside the bag (Pa)."""
+        self.enabled = True
+
+    def reset(self) -> None:
+        """Forget trapped air."""
+        self.pressure = 0.0
+
+    def mouth(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """Centre, outward unit normal and area of the opening (see :func:`sim.metrics.opening`)."""
+        return opening(x, self.mesh)
+
+    def forces(self, x: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:
+        """Forces on every vertex for this step.
+
+        Args:
+            x: ``(N, 3)`` vertex positions.
+            v: ``(N, 3)`` vertex velocities.
+            dt: Time step (s).
+
+        Returns:
+            ``(N, 3)`` forces (N).
+
+        """
+        if not self.enabled:
+            return np.zeros_like(x)
+        p = self.params
+        el = self.elements
+        a, b, c = x[el[:, 0]], x[el[:, 1]], x[el[:, 2]]
+        cross = np.cross(b - a, c - a)
+        area2 = np.linalg.norm(cross, axis=1)
+        n = cross / np.maximum(area2, 1e-12)[:, None]
+        area = 0.5 * area2
+        vc = (v[el[:, 0]] + v[el[:, 1]] + v[el[:, 2]]) / 3.0
+        vn = np.einsum("ij,ij->i", vc, n)
+        drag = 0.5 * p.density * p.drag_coefficient * area * np.abs(vn) * vn
+        # Never more than what stops the element's normal motion within one step.
+        limit = 0.5 * 3 * self.vertex_mass * np.abs(vn) / dt
+        drag = np.clip(drag, -limit, limit)
+        fe = -drag[:, None] * n
+
+        centre, nm, marea = self.mouth(x)
+        if marea > p.min_mouth_area:
+            vm = v[self.rim].mean(axis=0)
+            inflow = max(0.0, float(np.dot(vm, nm)))
+            ram = p.ram_gain * 0.5 * p.density * inflow**2
+        else:
+            ram = 0.0
+        self.pressure = min(p.max_pressure, max(ram, self.pressure * math.exp(-dt / p.leak_time)))
+        f = self._scatter @ fe
+        if self.pressure > 1e-6:
+            # p * area * n on each body triangle: half the cross product is area * n.
+            f += self._body_scatter @ (0.5 * cross[self.mesh.body] * self.pressure)
+        return f
+
+
+@dataclass(frozen=True)
+class FrictionParams:
+    """Film-table friction parameters.
+
+    Attributes:
+        mu: Coulomb friction coefficient of film on the table.
+        relax_time: Time (s) in which friction stops a sliding vertex when the Coulomb
+            limit allows (the stiffness of this "static" friction; >= 2 steps).
+        band: Height (m) above the flex radius within which a vertex touches the table.
+
+    """
+
+    mu: float = 0.6
+    relax_time: float = 0.02
+    band: float = 0.0015
+
+
+class TableFriction:
+    """Friction of the bag on the table top (z = 0 inside the table's footprint).
+
+    Args:
+        radius: Flex radius (m): a vertex at this height rests on the table.
+        vertex_mass: Mass of one vertex (kg).
+        half_extent: Half sizes ``(x, y)`` of the table top (m).
+        params: Parameters.
+
+    """
+
+    def __init__(
+        self, radius: float, vertex_mass: float, half_extent: tuple[float, float], params: FrictionParams | None = None
+    ) -> None:
+        self.params = params or FrictionParams()
+        self.radius = radius
+        self.vertex_mass = vertex_mass
+        self.half = half_extent
+        self.extra_normal: np.ndarray | None = None
+        """Optional ``(N,)`` additional normal load (N) per vertex, e.g. from a pinning finger."""
+
+    def touching(self, x: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: vertices resting on the table top."""
+        return (
+            (x[:, 2] < self.radius + self.params.band)
+            & (np.abs(x[:, 0]) <= self.half[0])
+            & (np.abs(x[:, 1]) <= self.half[1])
+        )
+
+    def forces(self, x: np.ndarray, v: np.ndarray, gravity: float = 9.81) -> np.ndarray:
+        """Tangential friction forces on every vertex for this step."""
+        f = np.zeros_like(x)
+        on = self.touching(x)
+        if not on.any():
+            return f
+        p = self.params
+        vt = v[on, :2]
+        speed = np.linalg.norm(vt, axis=1)
+        normal = np.full(len(vt), self.vertex_mass * gravity)
+        if self.extra_normal is not None:
+            normal = normal + self.extra_normal[on]
+        viscous = self.vertex_mass / p.relax_time * speed
+        mag = np.minimum(viscous, p.mu * normal)
+        f[on, :2] = -vt * (mag / np.maximum(speed, 1e-9))[:, None]
+        return f

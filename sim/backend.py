@@ -1,0 +1,425 @@
+"""The MuJoCo backend: the simulated AutoBag cell behind the :class:`autobag_bt.backend.Backend` protocol.
+
+Registered as backend ``mujoco`` (``pyproject.toml`` entry point). It owns one scene
+(:mod:`sim.scene`) for one bag, renders the overhead camera through
+:class:`sim.render.SceneRenderer`, and executes every primitive physically
+(:mod:`sim.skills`). It also implements :class:`autobag_bt.judge.GroundTruth`, so trials
+on it are judged automatically.
+
+Trials are seeded: :meth:`MujocoBackend.reset` builds the initial bag state of one of the
+paper's tiers from the seed alone (same seed, same trial). Physics faults never escape:
+the primitive returns ``FAULT`` and the state from before it is restored.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from autobag_bt.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
+from autobag_bt.camera import CameraModel
+from autobag_bt.primitives import InsertObjects, Lift, Primitive
+from autobag_bt.workspace import Workspace
+from sim import metrics
+from sim.air import AirModel, AirParams, FrictionParams, TableFriction
+from sim.arms import ARMS, HOME, FloatingArms, GripParams, Gripper, tool_frame
+from sim.bag import BagSpec, get_bag
+from sim.control import CancelledError, Controller, GraspLostError, PlanningError
+from sim.monitor import MonitorLimits, PhysicsError, PhysicsMonitor
+from sim.scene import PERCEPTION_RESOLUTION, TABLE_SIZE, TIMESTEP, build_scene, camera_model
+from sim.skills import SELF_COLLISION_PHASES, MissedGraspError, SkillContext, skill_for
+
+SELF_COLLISION_POLICIES = ("auto", "always", "never")
+"""``auto``: self-collision only in :data:`sim.skills.SELF_COLLISION_PHASES`."""
+TIERS = (1, 2, 3)
+"""The paper's initial-state tiers (Experiments, Protocol)."""
+INSERT_TIMESTEP = 2e-3
+"""Physics step (s) while objects fall into and are lifted in the bag (notes: 5 ms lets them through)."""
+CONTACT_TIMESTEP = 5e-3
+"""Physics step (s) of primitives whose fingers push or press the film."""
+CONTACT_PHASES = frozenset({"Dilate", "PinPull"})
+_SELFCOLLIDE_ON = 4  # mjFLEXSELF_AUTO
+
+
+def _parse_resolution(value: Any) -> tuple[int, int]:
+    if isinstance(value, str):
+        w, _, h = value.lower().partition("x")
+        return int(w), int(h)
+    w, h = value
+    return int(w), int(h)
+
+
+def _parse_bool(value: Any) -> bool:
+    if isinstance(value, str):
+        if value.lower() in ("1", "true", "yes", "on"):
+            return True
+        if value.lower() in ("0", "false", "no", "off"):
+            return False
+        raise ValueError(f"not a boolean: {value!r}")
+    return bool(value)
+
+
+class MujocoBackend:
+    """Simulated AutoBag cell.
+
+    Args:
+        bag: Bag name (``train1`` .. ``train4``, ``test``) or a :class:`~sim.bag.BagSpec`.
+        seed: Default seed of :meth:`reset` (None: 0).
+        resolution: Perception frame ``(width, height)`` or ``"WxH"``.
+        self_collision: ``auto`` (only where needed), ``always`` or ``never``.
+        realtime: Pace the simulation to the wall clock.
+        tier: Initial-state tier (1, 2, 3); None draws one from the seed.
+        air: Air model parameters.
+        friction: Table friction parameters.
+        grip: Grasp parameters.
+
+    Raises:
+        UnknownBagError: For an unknown bag name (the message lists the known ones).
+        ValueError: For an unknown self-collision policy or tier.
+
+    """
+
+    name = "mujoco"
+
+    def __init__(
+        self,
+        bag: str | BagSpec = "train1",
+        seed: int | None = None,
+        resolution: tuple[int, int] | str = PERCEPTION_RESOLUTION,
+        self_collision: str = "auto",
+        realtime: bool | str = False,
+        tier: int | str | None = None,
+        air: AirParams | None = None,
+        friction: FrictionParams | None = None,
+        grip: GripParams | None = None,
+    ) -> None:
+        self.spec = get_bag(bag)
+        if self_collision not in SELF_COLLISION_POLICIES:
+            raise ValueError(f"self_collision must be one of {SELF_COLLISION_POLICIES}, got {self_collision!r}")
+        self.self_collision = self_collision
+        self.seed = None if seed is None else int(seed)
+        self.tier = None if tier is None else int(tier)
+        if self.tier is not None and self.tier not in TIERS:
+            raise ValueError(f"tier must be one of {TIERS}, got {tier!r}")
+        self.realtime = _parse_bool(realtime)
+        self.resolution = _parse_resolution(resolution)
+        self.scene = build_scene(self.spec)
+        m = self.scene.model
+        self._vertex_mass = float(m.body_mass[self.scene.vert_body[0]])
+        self.air = AirModel(self.scene.mesh, self._vertex_mass, air)
+        self.friction = TableFriction(
+            self.spec.radius, self._vertex_mass, (TABLE_SIZE[0] / 2, TABLE_SIZE[1] / 2), friction
+        )
+        self.grippers = {a: Gripper(a, self.scene, grip or GripParams()) for a in ARMS}
+        self.monitor = PhysicsMonitor(self.scene, MonitorLimits())
+        self.arm_model = FloatingArms()
+        self.ctl = Controller(
+            self.scene, self.grippers, self.arm_model, self.air, self.friction, self.monitor, realtime=self.realtime
+        )
+        self._workspace = Workspace()
+        self._camera = camera_model(*self.resolution)
+        self._renderer: Any = None
+        self._index = 0
+        self._calibration: BagCalibration | None = None
+        self._spare = mujoco.MjData(m)
+        self.last_tier: int | None = None
+        self._reset_done = False
+
+    # --------------------------------------------------------------- protocol
+
+    @property
+    def workspace(self) -> Workspace:
+        """The 90 x 70 cm table's reachable box."""
+        return self._workspace
+
+    @property
+    def camera(self) -> CameraModel:
+        """Pixel <-> table mapping of the overhead camera at the perception resolution."""
+        return self._camera
+
+    @property
+    def calibration(self) -> BagCalibration:
+        """Normalisers of S and A_CH for this bag.
+
+        ``max_area_px``: the bag's laid-flat outline (tube and handles,
+        :func:`sim.metrics.flat_area_m2`) in pixels of the table plane. ``max_rim_hull_px``:
+        the convex hull, seen by the camera, of the rim of the bag's rest shape standing
+        at the table centre, which is the bag opened as wide as it goes (the paper has a
+        person open the bag by hand for this).
+        """
+        if self._calibration is None:
+            w, h = self.resolution
+            area_px = metrics.flat_area_m2(self.scene.mesh) / self._camera.pixel_area_m2()
+            rest = self.scene.rest.copy()
+            hull_px = metrics.rim_hull_px(rest, self.scene.mesh, w, h)
+            self._calibration = BagCalibration(max_area_px=float(area_px), max_rim_hull_px=float(hull_px))
+        return self._calibration
+
+    def reset(self, seed: int | None = None, tier: int | None = None) -> Observation:
+        """Start a trial: a new seeded bag state of one of the paper's tiers.
+
+        Args:
+            seed: Trial seed (None: the constructor's seed, else 0).
+            tier: Tier of the initial state; None: the constructor's, else drawn from the seed.
+
+        Returns:
+            The first observation.
+
+        """
+        seed = self.seed if seed is None else int(seed)
+        seed = 0 if seed is None else seed
+        rng = np.random.default_rng(seed)
+        tier = tier if tier is not None else self.tier
+        tier = int(rng.choice(TIERS)) if tier is None else int(tier)
+        if tier not in TIERS:
+            raise ValueError(f"tier must be one of {TIERS}, got {tier!r}")
+        sc = self.scene
+        m, d = sc.model, sc.data
+        mujoco.mj_resetData(m, d)
+        m.opt.timestep = TIMESTEP
+        for g in self.grippers.values():
+            g.grasp = None
+            g.held_object = None
+            g.closed = False
+            g._free_slots = list(sc.grasp_eq[g.name])
+            g.set_finger_contacts(False)
+            g.teleport(np.array(HOME[g.name]), tool_frame(0.0))
+        self.air.reset()
+        self.friction.extra_normal = None
+        mujoco.mj_forward(m, d)
+        from sim.initial import initial_state
+
+        self.ctl.begin(None)
+        self._set_phase("settle")
+        initial_state(self, tier, rng)
+        self.monitor.rebase()
+        self.last_tier = tier
+        self._index = 0
+        self._reset_done = True
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self._render_seed = seed
+        return self.observe()
+
+    def observe(self, *, uv: bool = False, ground_truth: bool = False) -> Observation:
+        """Render the overhead camera (and the UV frame and ground-truth labels when asked)."""
+        if not self._reset_done:
+            self.reset()
+        r = self._get_renderer()
+        if uv or ground_truth:
+            frames = r.render_all()
+            rgb, uvf, labels = frames.rgb, frames.uv, frames.labels
+        else:
+            rgb, uvf, labels = r.rgb(), None, None
+        obs = Observation(
+            rgb=rgb,
+            camera=self._camera,
+            index=self._index,
+            stamp=float(self.scene.data.time),
+            uv=uvf if uv else None,
+            labels=labels if ground_truth else None,
+        )
+        self._index += 1
+        return obs
+
+    def execute(self, primitive: Primitive, cancel: CancelToken) -> Outcome:
+        """Run one primitive physically; never raises for failures of the motion or the physics."""
+        if not self._reset_done:
+            self.reset()
+        reason = self._workspace.check(primitive, self._camera)
+        if reason is not None:
+            return Outcome(OutcomeStatus.REFUSED, reason)
+        snapshot = self._snapshot()
+        self._set_phase(primitive.kind)
+        ctx = SkillContext(scene=self.scene, ctl=self.ctl, grippers=self.grippers, camera=self._camera)
+        self.ctl.begin(cancel)
+        wall0 = time.perf_counter()
+        status, message = OutcomeStatus.DONE, ""
+        try:
+            skill_for(primitive)(ctx, primitive)
+            ctx.home(tuple(a for a, g in self.grippers.items() if g.grasp is None and g.held_object is None))
+        except PlanningError as e:
+            status, message = OutcomeStatus.PLANNING_ERROR, str(e)
+            self._recover(ctx)
+        except MissedGraspError as e:
+            status, message = OutcomeStatus.MISSED_GRASP, str(e)
+            self._recover(ctx)
+        except GraspLostError as e:
+            status, message = OutcomeStatus.OBJECT_DROPPED, str(e)
+            self._recover(ctx)
+        except CancelledError:
+            status, message = OutcomeStatus.CANCELLED, "cancelled; the grippers stopped where they were"
+        except PhysicsError as e:
+            status, message = OutcomeStatus.FAULT, f"{e}; the state before {primitive.kind} was restored"
+            self._restore(snapshot)
+        wall = time.perf_counter() - wall0
+        sim_t = float(self.ctl.stats.sim_time)
+        data = dict(ctx.data)
+        data.update(
+            sim_time_s=round(sim_t, 4),
+            wall_time_s=round(wall, 4),
+            realtime_factor=round(sim_t / wall, 3) if wall > 0 else None,
+            steps=self.ctl.stats.steps,
+            slipped_layers=dict(self.ctl.stats.slipped),
+            max_stretch=round(self.monitor.max_stretch_seen, 4),
+            self_collision=bool(self.scene.model.flex_selfcollide[self.scene.flex]),
+        )
+        self._set_phase("settle")
+        return Outcome(status, message, data)
+
+    def home(self) -> Outcome:
+        """Open both grippers and move them home."""
+        ctx = SkillContext(scene=self.scene, ctl=self.ctl, grippers=self.grippers, camera=self._camera)
+        self.ctl.begin(None)
+        try:
+            for g in self.grippers.values():
+                g.open()
+            ctx.home()
+        except (PlanningError, PhysicsError, CancelledError) as e:
+            self._teleport_home()
+            return Outcome(OutcomeStatus.DONE, f"homed directly after: {e}")
+        return Outcome(OutcomeStatus.DONE)
+
+    def stop(self) -> None:
+        """Stop the running primitive at its next physics step (thread-safe, idempotent)."""
+        self.ctl.stop_requested = True
+
+    def close(self) -> None:
+        """Free the renderer."""
+        self.stop()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> MujocoBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ---------------------------------------------------------- ground truth
+
+    def positions(self) -> np.ndarray:
+        """``(N, 3)`` bag vertex positions now."""
+        return self.scene.positions
+
+    def objects_in_bag(self) -> int:
+        """Objects whose centre is inside the bag (body closed by a lid over the rim)."""
+        x = self.scene.positions
+        return int(metrics.inside_bag(self.scene.object_positions(), x, self.scene.mesh).sum())
+
+    def objects_in_opening(self) -> int:
+        """Objects inside the bag now (before the lift this is the paper's #Placed)."""
+        return self.objects_in_bag()
+
+    def bag_lifted(self) -> bool:
+        """Whether every bag vertex is off the table."""
+        return bool(self.scene.positions[:, 2].min() > self.spec.radius + 0.005)
+
+    def bag_in_workspace(self) -> bool:
+        """Whether the bag's centre lies over the table."""
+        c = self.scene.positions[:, :2].mean(axis=0)
+        return bool(abs(c[0]) <= TABLE_SIZE[0] / 2 and abs(c[1]) <= TABLE_SIZE[1] / 2)
+
+    def bag_state(self) -> dict[str, Any]:
+        """Geometric ground truth of the bag now (for tests, logs and the judge)."""
+        x = self.scene.positions
+        w, h = self.resolution
+        centre, normal, area = metrics.opening(x, self.scene.mesh)
+        return {
+            "opening_centre": centre,
+            "opening_normal": normal,
+            "opening_area_m2": area,
+            "rim_hull_px": metrics.rim_hull_px(x, self.scene.mesh, w, h),
+            "bag_area_px": int(metrics.bag_mask(x, self.scene.mesh, w, h).sum()),
+            "height_m": float(x[:, 2].max()),
+            "objects_in_bag": self.objects_in_bag(),
+            "lifted": self.bag_lifted(),
+        }
+
+    # -------------------------------------------------------------- internals
+
+    def _get_renderer(self) -> Any:
+        if self._renderer is None:
+            from sim.render import SceneRenderer
+
+            w, h = self.resolution
+            self._renderer = SceneRenderer(
+                self.scene.model, self.scene.data, "overhead", w, h, seed=getattr(self, "_render_seed", 0)
+            )
+        return self._renderer
+
+    def _set_phase(self, phase: str) -> None:
+        m = self.scene.model
+        on = self.self_collision == "always" or (self.self_collision == "auto" and phase in SELF_COLLISION_PHASES)
+        m.flex_selfcollide[self.scene.flex] = _SELFCOLLIDE_ON if on else 0
+        objects_in_play = phase == InsertObjects.kind or (phase == Lift.kind and self.objects_in_bag() > 0)
+        if objects_in_play:
+            m.opt.timestep = INSERT_TIMESTEP
+        elif phase in CONTACT_PHASES:
+            m.opt.timestep = CONTACT_TIMESTEP
+        else:
+            m.opt.timestep = TIMESTEP
+
+    def _snapshot(self) -> dict[str, Any]:
+        m = self.scene.model
+        snap = mujoco.MjData(m)
+        mujoco.mj_copyData(snap, m, self.scene.data)
+        return {
+            "data": snap,
+            "eq_obj2id": m.eq_obj2id.copy(),
+            "eq_data": m.eq_data.copy(),
+            "grippers": {
+                a: (copy.deepcopy(g.grasp), g.held_object, g.closed, list(g._free_slots))
+                for a, g in self.grippers.items()
+            },
+            "pressure": self.air.pressure,
+        }
+
+    def _restore(self, snap: dict[str, Any]) -> None:
+        m = self.scene.model
+        mujoco.mj_copyData(self.scene.data, m, snap["data"])
+        m.eq_obj2id[:] = snap["eq_obj2id"]
+        m.eq_data[:] = snap["eq_data"]
+        for a, (grasp, held, closed, free) in snap["grippers"].items():
+            g = self.grippers[a]
+            g.grasp, g.held_object, g.closed, g._free_slots = grasp, held, closed, free
+            g.set_finger_contacts(False)
+        self.air.pressure = snap["pressure"]
+        self.friction.extra_normal = None
+        mujoco.mj_forward(m, self.scene.data)
+        self.monitor.rebase()
+
+    def _recover(self, ctx: SkillContext) -> None:
+        """After a failed motion: open both grippers and send them home (the paper's protocol)."""
+        self.friction.extra_normal = None
+        for g in self.grippers.values():
+            g.open()
+            g.set_finger_contacts(False)
+        self.ctl.must_hold = set()
+        try:
+            self.ctl.cancel = None
+            self.ctl.stop_requested = False
+            ctx.home()
+        except (PlanningError, PhysicsError, CancelledError):
+            self._teleport_home()
+
+    def _teleport_home(self) -> None:
+        for g in self.grippers.values():
+            g.open()
+            g.teleport(np.array(HOME[g.name]), tool_frame(0.0))
+        mujoco.mj_forward(self.scene.model, self.scene.data)
+
+
+def pixel_of(backend: MujocoBackend, xy: np.ndarray) -> tuple[float, float]:
+    """Image pixel of a table point (helper for tests and examples)."""
+    u, v = backend.camera.table_to_pixel(np.asarray(xy, dtype=float))
+    return float(u), float(v)
+
+
+__all__ = ["MujocoBackend", "pixel_of"]

@@ -1,0 +1,254 @@
+"""The control loop: gripper trajectories stepped through the physics, with every check.
+
+:class:`Controller` owns one thing: advancing the simulation while the grippers follow
+their targets. Each physics step it polls the cancel token, applies the air and table
+friction forces, steps MuJoCo, lets over-pulled grasp layers slip, watches for faults
+and, in real-time mode, waits for the wall clock. Motions are checked by the arm model
+before they start; failures surface as exceptions (:class:`PlanningError`,
+:class:`CancelledError`, :class:`GraspLostError`, :class:`~sim.monitor.PhysicsError`) that the
+backend maps to outcomes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from autobag_bt.backend import CancelToken
+from sim.air import AirModel, TableFriction
+from sim.arms import ArmModel, Gripper, rotation
+from sim.monitor import PhysicsMonitor
+from sim.scene import Scene
+
+Pose = tuple[np.ndarray, np.ndarray]
+"""A TCP pose: position (3,) and rotation matrix (3, 3)."""
+
+
+class PlanningError(RuntimeError):
+    """A motion is unreachable or would collide; nothing moved."""
+
+
+class CancelledError(RuntimeError):
+    """The cancel token was set."""
+
+
+class GraspLostError(RuntimeError):
+    """A gripper that had to hold the bag or an object lost it."""
+
+
+def min_jerk(s: float) -> float:
+    """Minimum-jerk time scaling of ``s`` in [0, 1]."""
+    s = min(1.0, max(0.0, s))
+    return s * s * s * (10 - 15 * s + 6 * s * s)
+
+
+def interpolate(a: Pose, b: Pose, s: float) -> Pose:
+    """Pose a fraction ``s`` of the way from ``a`` to ``b`` (straight line, shortest rotation)."""
+    pa, ra = a
+    pb, rb = b
+    rel = ra.T @ rb
+    angle = math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1) / 2)))
+    if angle < 1e-9:
+        rot = rb
+    else:
+        axis = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
+        n = np.linalg.norm(axis)
+        if n < 1e-9:  # 180 degrees: take the eigenvector of rel for eigenvalue 1
+            w, v = np.linalg.eigh((rel + rel.T) / 2)
+            axis = v[:, int(np.argmax(w))]
+        else:
+            axis = axis / n
+        rot = ra @ rotation(axis, angle * s)
+    return pa + (pb - pa) * s, rot
+
+
+def rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle (rad) between two orientations."""
+    return math.acos(max(-1.0, min(1.0, (np.trace(a.T @ b) - 1) / 2)))
+
+
+@dataclass
+class StepStats:
+    """Counters of one primitive's run."""
+
+    steps: int = 0
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+    slipped: dict[str, int] = field(default_factory=lambda: {"left": 0, "right": 0})
+
+
+class Controller:
+    """Steps the scene while the grippers follow targets.
+
+    Args:
+        scene: The scene.
+        grippers: The two grippers by name.
+        arm_model: Kinematic checks of target poses.
+        air: Air model.
+        friction: Table friction.
+        monitor: Fault monitor.
+        realtime: Pace the simulation to the wall clock.
+
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        grippers: dict[str, Gripper],
+        arm_model: ArmModel,
+        air: AirModel,
+        friction: TableFriction,
+        monitor: PhysicsMonitor,
+        *,
+        realtime: bool = False,
+    ) -> None:
+        self.scene = scene
+        self.grippers = grippers
+        self.arm_model = arm_model
+        self.air = air
+        self.friction = friction
+        self.monitor = monitor
+        self.realtime = realtime
+        self.cancel: CancelToken | None = None
+        self.must_hold: set[str] = set()
+        """Grippers whose grasp (bag or object) may not be lost: losing it raises :class:`GraspLostError`."""
+        self.stats = StepStats()
+        self._wall0 = time.perf_counter()
+        self._sim0 = scene.data.time
+        self.stop_requested = False
+        self.field: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+        """Optional extra force field ``field(x, v) -> (N, 3)`` on the bag (used to prepare initial states)."""
+
+    def begin(self, cancel: CancelToken | None) -> None:
+        """Start a primitive: reset the counters and the real-time reference."""
+        self.cancel = cancel
+        self.stats = StepStats()
+        self.must_hold = set()
+        self._wall0 = time.perf_counter()
+        self._sim0 = self.scene.data.time
+        self.stop_requested = False
+
+    # ---------------------------------------------------------------- stepping
+
+    def step(self) -> None:
+        """One physics step with forces, slip, fault checks and cancellation."""
+        if self.stop_requested or (self.cancel is not None and self.cancel.cancelled):
+            raise CancelledError("cancelled")
+        sc = self.scene
+        m, d = sc.model, sc.data
+        for g in self.grippers.values():
+            g.drive(m.opt.timestep)
+        x, v = sc.positions, sc.velocities
+        f = self.air.forces(x, v, m.opt.timestep) + self.friction.forces(x, v)
+        if self.field is not None:
+            f = f + self.field(x, v)
+        d.qfrc_applied[sc.vert_dof] = f
+        mujoco.mj_step(m, d)
+        for name, g in self.grippers.items():
+            if g.grasp is not None:
+                lost = g.slip(m.opt.timestep)
+                self.stats.slipped[name] += len(lost)
+            if name in self.must_hold and g.grasp is None and g.held_object is None:
+                raise GraspLostError(f"the {name} gripper lost its grasp")
+        self.monitor.check()
+        self.stats.steps += 1
+        self.stats.sim_time = d.time - self._sim0
+        if self.realtime:
+            ahead = self.stats.sim_time - (time.perf_counter() - self._wall0)
+            if ahead > 0.002:
+                time.sleep(ahead)
+        self.stats.wall_time = time.perf_counter() - self._wall0
+
+    def wait(self, duration: float) -> None:
+        """Hold every gripper still for ``duration`` seconds."""
+        for _ in range(max(1, round(duration / self.scene.model.opt.timestep))):
+            self.step()
+
+    # ----------------------------------------------------------------- motions
+
+    def poses(self) -> dict[str, Pose]:
+        """Current commanded pose of each gripper."""
+        return {k: (g.pos, g.rot) for k, g in self.grippers.items()}
+
+    def check(self, targets: dict[str, Pose]) -> None:
+        """Raise :class:`PlanningError` if the arm model refuses these poses (others kept)."""
+        full = self.poses()
+        full.update(targets)
+        reason = self.arm_model.check(full)
+        if reason is not None:
+            raise PlanningError(reason)
+
+    def follow(
+        self,
+        path: Callable[[float], dict[str, Pose]],
+        duration: float,
+        stop: Callable[[], bool] | None = None,
+    ) -> float:
+        """Track a time-parametrised path of targets.
+
+        Args:
+            path: Targets at time ``t`` in ``[0, duration]``.
+            duration: Length of the path (s).
+            stop: Checked every step; when true the motion ends where it is.
+
+        Returns:
+            The time (s) the motion ran.
+
+        """
+        dt = self.scene.model.opt.timestep
+        n = max(1, math.ceil(duration / dt))
+        t = 0.0
+        for i in range(1, n + 1):
+            t = min(duration, i * dt)
+            for arm, (p, r) in path(t).items():
+                self.grippers[arm].set_target(p, r)
+            self.step()
+            if stop is not None and stop():
+                break
+        return t
+
+    def move(
+        self,
+        targets: dict[str, Pose],
+        speed: float = 0.5,
+        angular_speed: float = 2.0,
+        min_time: float = 0.15,
+        stop: Callable[[], bool] | None = None,
+    ) -> float:
+        """Move grippers in straight lines (min-jerk timing) to targets, all arriving together.
+
+        Args:
+            targets: Final TCP pose per gripper (the others stay).
+            speed: Peak-average linear speed (m/s).
+            angular_speed: Average angular speed (rad/s).
+            min_time: Shortest duration (s).
+            stop: Optional early-stop condition, checked every step.
+
+        Returns:
+            The time (s) the motion ran.
+
+        Raises:
+            PlanningError: If a target or the midpoint is refused by the arm model.
+
+        """
+        start = {k: (self.grippers[k].pos, self.grippers[k].rot) for k in targets}
+        self.check(targets)
+        self.check({k: interpolate(start[k], targets[k], 0.5) for k in targets})
+        duration = min_time
+        for k, (p, r) in targets.items():
+            duration = max(
+                duration,
+                float(np.linalg.norm(p - start[k][0])) / speed,
+                rotation_angle(start[k][1], r) / angular_speed,
+            )
+
+        def path(t: float) -> dict[str, Pose]:
+            s = min_jerk(t / duration)
+            return {k: interpolate(start[k], targets[k], s) for k in targets}
+
+        return self.follow(path, duration, stop)

@@ -1,0 +1,122 @@
+"""Seeded initial bag states for the paper's three tiers (Experiments, Protocol).
+
+The paper starts each trial by "compressing and then adjusting" the bag into a tier:
+
+* Tier 1: upward-facing, rim recognisable, small opening. Made here by standing the bag
+  and squeezing its rim's front and back together, then letting go.
+* Tier 2: expanded, slightly wrinkled, lying sideways. Made by laying the bag on its front
+  or back, pressing it flat and letting go.
+* Tier 3: compressed, handles possibly hidden. Made from a lying bag pushed together
+  from its outline towards its centre by a smooth random force field.
+
+Pose (yaw, offset), which face it lies on and the random fields all come from the seed,
+so a seed fixes the trial. Each recipe runs ~2-3 s of simulated time with self-collision.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from sim.backend import MujocoBackend
+
+
+def _rz(t: float) -> np.ndarray:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rx(t: float) -> np.ndarray:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _place(points: np.ndarray, rot: np.ndarray, offset: np.ndarray, radius: float) -> np.ndarray:
+    p = points @ rot.T
+    p[:, :2] -= p[:, :2].mean(axis=0)
+    p[:, :2] += offset
+    p[:, 2] -= p[:, 2].min() - radius - 5e-4
+    return p
+
+
+def _run(backend: MujocoBackend, duration: float, field=None) -> None:  # noqa: ANN001
+    """Step for ``duration`` with an optional extra force field ``field(x, v) -> (N, 3)``."""
+    ctl = backend.ctl
+    ctl.field = field
+    try:
+        ctl.wait(duration)
+    finally:
+        ctl.field = None
+
+
+def _press(height_end: float, duration: float, k: float = 0.5):  # noqa: ANN202
+    """A force field like a board lowered onto the bag to ``height_end`` over ``duration``."""
+    state = {"t": 0.0, "z0": None}
+
+    def field(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if state["z0"] is None:
+            state["z0"] = float(x[:, 2].max())
+        state["t"] += 0.005
+        h = max(height_end, state["z0"] * (1 - state["t"] / duration))
+        f = np.zeros_like(x)
+        up = x[:, 2] > h
+        f[up, 2] = -(x[up, 2] - h) * k - 0.002 * v[up, 2]
+        return f
+
+    return field
+
+
+def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator) -> None:
+    """Put the bag into a seeded initial state of ``tier`` and let it settle.
+
+    Args:
+        backend: The backend (its scene is at the model's reference state).
+        tier: 1, 2 or 3.
+        rng: The trial's random generator.
+
+    """
+    sc = backend.scene
+    mesh = sc.mesh
+    r = mesh.spec.radius
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    offset = rng.uniform(-0.04, 0.04, size=2)
+    rest = mesh.points
+    if tier == 1:
+        sc.set_positions(_place(rest, _rz(yaw), offset, r))
+        depth_axis = _rz(yaw)[:, 1]  # rest y: front (-) to back (+)
+        rim = mesh.rim_ring
+        squeeze = float(rng.uniform(0.6, 0.9))
+
+        def field(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+            f = np.zeros_like(x)
+            c = x[rim].mean(axis=0)
+            along = (x[rim] - c) @ depth_axis
+            target = along * (1 - squeeze)
+            f[rim] = ((target - along) * 0.05)[:, None] * depth_axis[None, :] - 0.001 * v[rim]
+            return f
+
+        _run(backend, 0.8, field)
+        _run(backend, 1.0)
+        return
+    face = math.pi / 2 if rng.random() < 0.5 else -math.pi / 2  # lie on the front or on the back
+    sc.set_positions(_place(rest, _rz(yaw) @ _rz(math.pi / 2) @ _rx(face), offset, r))
+    _run(backend, 1.0, _press(0.012, 0.6))
+    if tier == 3:
+        centre_noise = rng.normal(0, 1, size=(4, 3))
+
+        def crumple(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+            c = x.mean(axis=0)
+            rel = x - c
+            f = np.zeros_like(x)
+            f[:, :2] = -rel[:, :2] * 0.004
+            # a smooth random field: a few random modes over the bag
+            waves = np.sin(rel @ centre_noise[:3].T * 20 + centre_noise[3])
+            f += 0.0006 * waves @ centre_noise[:3] / 3
+            f[:, 2] += -0.0002
+            return f - 0.0005 * v
+
+        _run(backend, 1.2, crumple)
+    _run(backend, 0.8)

@@ -1,0 +1,510 @@
+"""The paper's primitives, executed physically in the simulated cell.
+
+One function per primitive (Method, Action Primitives; Appendix values come in the
+typed primitive's fields). Each takes a :class:`SkillContext` and the primitive, moves
+the grippers through :class:`~sim.control.Controller`, and returns the measurements
+that go into :attr:`autobag_bt.backend.Outcome.data`. Failures are raised
+(:class:`~sim.control.PlanningError`, :class:`MissedGraspError`, ...) and mapped to outcomes
+by the backend, which also sends the grippers home afterwards.
+
+Conventions shared by all primitives:
+
+* Grasps happen at table height (the paper's rule): the TCP descends to the table with
+  the fingers passing through the film, then the jaws close on whatever lies between
+  them (:meth:`sim.arms.Gripper.close`).
+* One-arm primitives use the gripper on the grasp point's side of the table (x < 0:
+  left), unless it is holding something.
+* "Outward" is away from the bag's centre: tilted grippers keep their wrists outside.
+* Self-collision of the film is switched on for the phases that need the two layers
+  kept apart (:data:`SELF_COLLISION_PHASES`), as the backend's policy says.
+* Times not fixed by the paper (speeds, settle pauses) are module constants here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from autobag_bt.camera import CameraModel
+from autobag_bt.primitives import (
+    Compress,
+    Dilate,
+    Flip,
+    Fold,
+    InsertObjects,
+    Lift,
+    PinPull,
+    Primitive,
+    Recenter,
+    Rotate,
+    Shake,
+)
+from sim.arms import HOME, OBJECT_GRASP_DEPTH, Gripper, rotation, tool_frame
+from sim.control import Controller, GraspLostError, PlanningError, Pose
+from sim.scene import OBJECT_HEIGHT, WRIST_OFFSET, Scene
+
+GRASP_Z = 0.003
+"""TCP height (m) of a grasp at table height: fingertips on the table top."""
+FREE_SPEED = 1.0
+"""Speed (m/s) of moves with nothing held."""
+CARRY_SPEED = 0.4
+"""Speed (m/s) of moves holding the bag."""
+SETTLE = 0.6
+"""Pause (s) after letting go, so the bag comes to rest before the next frame."""
+PIN_FORCE = 5.0
+"""Normal force (N) a pinning finger presses the film onto the table with."""
+PIN_RADIUS = 0.025
+"""Radius (m) of the film patch a pinning finger presses."""
+DILATE_SPEED = 0.05
+"""Speed (m/s) of each Dilate finger."""
+DILATE_DEPTH = 0.03
+"""How far (m) below the local rim Dilate's fingers go."""
+PULL_SPEED = 0.10
+"""Speed (m/s) of Pin-Pull's pull."""
+LIFT_SPEED = 0.3
+"""Speed (m/s) of Lift."""
+SELF_COLLISION_PHASES = frozenset({"Compress", "Flip", "Dilate", "PinPull", "InsertObjects", "Lift", "settle"})
+"""Primitives (and the reset's settling) during which, under the ``auto`` policy, the
+film collides with itself: whenever the opening or the layers' order matters."""
+
+
+class MissedGraspError(RuntimeError):
+    """A gripper closed on nothing."""
+
+
+@dataclass
+class SkillContext:
+    """What a primitive needs.
+
+    Attributes:
+        scene: The scene.
+        ctl: The controller (stepping, motions).
+        grippers: Both grippers by name.
+        camera: Pixel <-> table mapping of the primitive's pixels.
+        data: Measurements collected for the outcome.
+
+    """
+
+    scene: Scene
+    ctl: Controller
+    grippers: dict[str, Gripper]
+    camera: CameraModel
+    data: dict[str, Any] = field(default_factory=dict)
+
+    # ------------------------------------------------------------- geometry
+
+    def xy(self, pixel: tuple[float, float]) -> np.ndarray:
+        """Table point (m) of an image pixel."""
+        return np.asarray(self.camera.pixel_to_table(pixel), dtype=float)
+
+    def bag_centre(self) -> np.ndarray:
+        """Centre (x, y) of the bag's vertices."""
+        return self.scene.positions[:, :2].mean(axis=0)
+
+    def clearance(self, xy: np.ndarray, radius: float = 0.08) -> float:
+        """Height (m) above which the gripper is clear of the bag near ``xy``."""
+        x = self.scene.positions
+        near = np.linalg.norm(x[:, :2] - xy, axis=1) < radius
+        top = float(x[near, 2].max()) if near.any() else 0.0
+        return max(0.12, top + 0.06)
+
+    def outward(self, xy: np.ndarray) -> float:
+        """Heading (rad) pointing from the bag's centre through ``xy``."""
+        d = xy - self.bag_centre()
+        if np.linalg.norm(d) < 0.02:
+            d = np.array([math.copysign(1.0, xy[0]) or 1.0, 0.0])
+        return math.atan2(d[1], d[0])
+
+    def arm_for(self, xy: np.ndarray) -> str:
+        """The free gripper on the side of ``xy``."""
+        order = ("left", "right") if xy[0] < 0 else ("right", "left")
+        for arm in order:
+            g = self.grippers[arm]
+            if g.grasp is None and g.held_object is None:
+                return arm
+        raise PlanningError("both grippers are holding something")
+
+    # -------------------------------------------------------------- motions
+
+    def go(self, arm: str, pos: np.ndarray, rot: np.ndarray | None = None, speed: float = FREE_SPEED) -> None:
+        """Move one gripper."""
+        g = self.grippers[arm]
+        self.ctl.move({arm: (np.asarray(pos, float), g.rot if rot is None else rot)}, speed=speed)
+
+    def approach(self, targets: dict[str, Pose]) -> None:
+        """Fly grippers to above their targets (at the bag's clearance), then descend onto them."""
+        above = {}
+        for arm, (p, r) in targets.items():
+            h = max(self.clearance(p[:2]), p[2])
+            g = self.grippers[arm]
+            if g.pos[2] < h - 1e-3:
+                self.ctl.move({arm: (np.array([*g.pos[:2], h]), g.rot)}, speed=FREE_SPEED)
+            above[arm] = (np.array([p[0], p[1], h]), r)
+        self.ctl.move(above, speed=FREE_SPEED)
+        self.ctl.move(targets, speed=0.4)
+
+    def grasp(self, arms: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, int]:
+        """Approach table-height grasps and close; raise :class:`MissedGraspError` on an empty grasp.
+
+        Args:
+            arms: ``{arm: (xy, rotation)}``.
+
+        Returns:
+            Tied vertices per arm.
+
+        """
+        targets = {a: (np.array([xy[0], xy[1], GRASP_Z]), r) for a, (xy, r) in arms.items()}
+        for a in arms:
+            self.grippers[a].set_finger_contacts(False)
+        self.approach(targets)
+        self.ctl.wait(0.05)
+        result = {}
+        for a in arms:
+            g = self.grippers[a].close()
+            if g is None:
+                self.data[f"{a}_grasped_vertices"] = 0
+                raise MissedGraspError(f"the {a} gripper closed on nothing at {np.round(arms[a][0], 3).tolist()}")
+            result[a] = len(g.vertices)
+            self.data[f"{a}_grasped_vertices"] = len(g.vertices)
+            self.data[f"{a}_grasped_layers"] = g.n_layers
+            self.ctl.must_hold.add(a)
+        return result
+
+    def release(self, arms: tuple[str, ...], settle: float = SETTLE) -> None:
+        """Open grippers, back them off along their tool axes and let the bag settle."""
+        for a in arms:
+            self.ctl.must_hold.discard(a)
+            self.grippers[a].open()
+        backs = {}
+        for a in arms:
+            g = self.grippers[a]
+            backs[a] = (g.pos + g.rot[:, 2] * 0.06 + np.array([0, 0, 0.02]), g.rot)
+        self.ctl.move(backs, speed=0.5)
+        if settle > 0:
+            self.ctl.wait(settle)
+
+    def home(self, arms: tuple[str, ...] = ("left", "right")) -> None:
+        """Send free grippers home (up first, then across)."""
+        moving = [a for a in arms if self.grippers[a].grasp is None and self.grippers[a].held_object is None]
+        if not moving:
+            return
+        up = {}
+        for a in moving:
+            g = self.grippers[a]
+            up[a] = (np.array([*g.pos[:2], max(g.pos[2], 0.3)]), tool_frame(0.0))
+        self.ctl.move(up, speed=FREE_SPEED)
+        self.ctl.move({a: (np.array(HOME[a]), tool_frame(0.0)) for a in moving}, speed=FREE_SPEED)
+
+
+def _single_grasp(ctx: SkillContext, pixel: tuple[float, float], alpha: float = math.pi / 2) -> tuple[str, np.ndarray]:
+    xy = ctx.xy(pixel)
+    arm = ctx.arm_for(xy)
+    heading = ctx.outward(xy)
+    rot = tool_frame(heading, alpha)
+    ctx.grasp({arm: (xy, rot)})
+    return arm, xy
+
+
+def _lift(ctx: SkillContext, arm: str, height: float, speed: float = CARRY_SPEED) -> None:
+    g = ctx.grippers[arm]
+    ctx.go(arm, np.array([g.pos[0], g.pos[1], height]), speed=speed)
+
+
+def _place(ctx: SkillContext, arm: str, xy: np.ndarray, height: float = 0.03) -> None:
+    ctx.go(arm, np.array([xy[0], xy[1], height]), speed=CARRY_SPEED)
+    ctx.release((arm,))
+
+
+def recenter(ctx: SkillContext, p: Recenter) -> None:
+    """Grasp, lift, carry the grasp point to the workspace centre, place."""
+    arm, _ = _single_grasp(ctx, p.point)
+    _lift(ctx, arm, p.lift_height)
+    ctx.go(arm, np.array([0.0, 0.0, p.lift_height]), speed=CARRY_SPEED)
+    _place(ctx, arm, np.zeros(2))
+
+
+def rotate(ctx: SkillContext, p: Rotate) -> None:
+    """Grasp, lift, rotate the gripper by Euler angles (x, y, z), place."""
+    arm, xy = _single_grasp(ctx, p.point)
+    _lift(ctx, arm, p.lift_height)
+    g = ctx.grippers[arm]
+    r = rotation(np.array([0, 0, 1.0]), p.gamma) @ rotation(np.array([0, 1.0, 0]), p.beta)
+    r = r @ rotation(np.array([1.0, 0, 0]), p.alpha)
+    ctx.ctl.move({arm: (g.pos, r @ g.rot)}, speed=CARRY_SPEED, angular_speed=1.5)
+    ctx.data["rotated_deg"] = math.degrees(p.gamma)
+    _place(ctx, arm, g.pos[:2])
+
+
+def shake(ctx: SkillContext, p: Shake) -> None:
+    """Grasp, lift, k_s side-to-side wrist swings of amplitude l at f Hz, then swing the bag down."""
+    arm, xy = _single_grasp(ctx, p.point)
+    _lift(ctx, arm, p.lift_height)
+    g = ctx.grippers[arm]
+    r0, p0 = g.rot, g.pos
+    wrist = p0 + r0[:, 2] * WRIST_OFFSET
+    axis = np.array([0.0, 1.0, 0.0])  # the wrist turns side to side (the swing is along x)
+    period = 1.0 / p.frequency
+    duration = p.repetitions * period
+
+    def path(t: float) -> dict[str, Pose]:
+        ramp = min(1.0, t / (0.25 * period), (duration - t) / (0.25 * period))
+        th = p.amplitude * ramp * math.sin(2 * math.pi * t / period)
+        r = rotation(axis, th) @ r0
+        return {arm: (wrist - r[:, 2] * WRIST_OFFSET, r)}
+
+    ctx.ctl.follow(path, duration)
+    # The swing: sweep towards the table centre while coming down, laying the bag out.
+    to_centre = -np.array(xy) / max(np.linalg.norm(xy), 1e-6) if np.linalg.norm(xy) > 0.05 else np.array([1.0, 0])
+    end = np.array([*(g.pos[:2] + 0.25 * to_centre), 0.05])
+    end[:2] = np.clip(end[:2], [-0.4, -0.3], [0.4, 0.3])
+    ctx.ctl.move({arm: (end, r0)}, speed=0.6)
+    ctx.data["shake_s"] = duration
+    ctx.release((arm,))
+
+
+def fold(ctx: SkillContext, p: Fold) -> None:
+    """Grasp, lift, move outward by d, then inward and down to fold, release."""
+    arm, xy = _single_grasp(ctx, p.point)
+    _lift(ctx, arm, p.lift_height)
+    o = np.array(p.outward(ctx.camera))
+    g = ctx.grippers[arm]
+    out = np.array([*(xy + o * p.distance), p.lift_height])
+    out[:2] = np.clip(out[:2], [-0.44, -0.34], [0.44, 0.34])
+    ctx.go(arm, out, speed=CARRY_SPEED)
+    back = np.array([*(xy - o * p.distance * 0.5), 0.03])
+    ctx.go(arm, back, speed=CARRY_SPEED)
+    del g
+    ctx.release((arm,))
+
+
+def compress(ctx: SkillContext, p: Compress) -> None:
+    """Grasp at angle alpha, then k_c times: lift, press down to the table, pause."""
+    arm, xy = _single_grasp(ctx, p.point, alpha=p.alpha)
+    g = ctx.grippers[arm]
+    rot = g.rot
+    low = 0.05
+    for _ in range(p.repetitions):
+        ctx.ctl.move({arm: (np.array([xy[0], xy[1], p.lift_height]), rot)}, speed=0.8)
+        ctx.ctl.move({arm: (np.array([xy[0], xy[1], low]), rot)}, speed=0.8)
+        ctx.ctl.wait(p.pause)
+    ctx.data["peak_pressure_pa"] = round(float(ctx.ctl.air.pressure), 4)
+    ctx.release((arm,))
+
+
+def flip(ctx: SkillContext, p: Flip) -> None:
+    """Grasp both ends with grippers facing each other, lift, turn both 180 deg, place."""
+    lxy, rxy = ctx.xy(p.left), ctx.xy(p.right)
+    axis = np.array([*(rxy - lxy), 0.0])
+    if np.linalg.norm(axis) < 0.05:
+        raise PlanningError("Flip grasp points are too close together")
+    axis /= np.linalg.norm(axis)
+    hl = math.atan2(-axis[1], -axis[0])  # left wrist away from the right grasp point
+    hr = math.atan2(axis[1], axis[0])
+    ctx.grasp({"left": (lxy, tool_frame(hl, p.alpha)), "right": (rxy, tool_frame(hr, p.alpha))})
+    gl, gr = ctx.grippers["left"], ctx.grippers["right"]
+    ctx.ctl.move(
+        {"left": (np.array([*lxy, p.lift_height]), gl.rot), "right": (np.array([*rxy, p.lift_height]), gr.rot)},
+        speed=CARRY_SPEED,
+    )
+    starts = {"left": (gl.pos, gl.rot), "right": (gr.pos, gr.rot)}
+    duration = max(0.5, p.rotation / 2.0)
+
+    def path(t: float) -> dict[str, Pose]:
+        rr = rotation(axis, p.rotation * _smooth(t / duration))
+        return {a: (pos, rr @ r) for a, (pos, r) in starts.items()}
+
+    ctx.ctl.check({a: (pos, rotation(axis, p.rotation) @ r) for a, (pos, r) in starts.items()})
+    ctx.ctl.follow(path, duration)
+    ctx.ctl.move(
+        {a: (np.array([g.pos[0], g.pos[1], 0.04]), g.rot) for a, g in (("left", gl), ("right", gr))},
+        speed=CARRY_SPEED,
+    )
+    ctx.release(("left", "right"))
+
+
+def _smooth(s: float) -> float:
+    s = min(1.0, max(0.0, s))
+    return s * s * s * (10 - 15 * s + 6 * s * s)
+
+
+def dilate(ctx: SkillContext, p: Dilate) -> None:
+    """Lower both closed grippers into the opening, spread them along theta by d or until the torque limit."""
+    lxy, rxy = ctx.xy(p.left), ctx.xy(p.right)
+    dl, dr = (np.array(v) for v in p.directions())
+    rot = {a: tool_frame(math.atan2(v[1], v[0]), p.alpha) for a, v in (("left", dl), ("right", dr))}
+    x = ctx.scene.positions
+    rim = x[ctx.scene.mesh.rim_ring]
+    depth = {}
+    for arm, xy in (("left", lxy), ("right", rxy)):
+        near = np.linalg.norm(rim[:, :2] - xy, axis=1) < 0.08
+        top = float(rim[near, 2].max()) if near.any() else float(rim[:, 2].max())
+        depth[arm] = max(0.01, top - DILATE_DEPTH)
+    for g in ctx.grippers.values():
+        g.closed = True
+    targets = {a: (np.array([*xy, depth[a]]), rot[a]) for a, xy in (("left", lxy), ("right", rxy))}
+    # Fly above, then go down with the fingers touching the film.
+    above = {a: (np.array([*t[0][:2], max(ctx.clearance(t[0][:2]), t[0][2])]), t[1]) for a, t in targets.items()}
+    for a in above:
+        g = ctx.grippers[a]
+        if g.pos[2] < above[a][0][2]:
+            ctx.ctl.move({a: (np.array([*g.pos[:2], above[a][0][2]]), g.rot)}, speed=FREE_SPEED)
+    ctx.ctl.move(above, speed=FREE_SPEED)
+    for g in ctx.grippers.values():
+        g.set_finger_contacts(True)
+    ctx.ctl.move(targets, speed=0.2)
+    start = {a: targets[a][0].copy() for a in targets}
+    moved = {"left": 0.0, "right": 0.0}
+    stopped = {"left": "", "right": ""}
+    peak = {"left": 0.0, "right": 0.0}
+    dirs = {"left": dl, "right": dr}
+    dt = ctx.scene.model.opt.timestep
+    while not all(stopped.values()):
+        for a in ("left", "right"):
+            if stopped[a]:
+                continue
+            _, tq = ctx.grippers[a].finger_wrench()
+            tau = float(np.linalg.norm(tq))
+            peak[a] = max(peak[a], tau)
+            if tau >= p.torque_limit:
+                stopped[a] = "torque"
+                continue
+            moved[a] = min(p.distance, moved[a] + DILATE_SPEED * dt)
+            pos = start[a] + np.array([*dirs[a], 0.0]) * moved[a]
+            ctx.ctl.check({a: (pos, rot[a])})
+            ctx.grippers[a].set_target(pos, rot[a])
+            if moved[a] >= p.distance - 1e-9:
+                stopped[a] = "distance"
+        ctx.ctl.step()
+    ctx.ctl.wait(0.2)
+    for a in ("left", "right"):
+        ctx.data[f"{a}_moved_m"] = round(moved[a], 4)
+        ctx.data[f"{a}_stopped_on"] = stopped[a]
+        ctx.data[f"{a}_peak_torque_nm"] = round(peak[a], 4)
+    for g in ctx.grippers.values():
+        g.set_finger_contacts(False)
+        g.closed = False
+    ctx.ctl.move({a: (g.pos + np.array([0, 0, 0.15]), g.rot) for a, g in ctx.grippers.items()}, speed=0.4)
+    ctx.ctl.wait(0.3)
+
+
+def pin_pull(ctx: SkillContext, p: PinPull) -> None:
+    """One gripper pins the bag, the other grasps and lifts to h or the torque limit, and keeps holding."""
+    pull_arm = p.pull_arm.value
+    pin_arm = "right" if pull_arm == "left" else "left"
+    pin_xy, pull_xy = ctx.xy(p.pin), ctx.xy(p.pull)
+    if ctx.grippers[pull_arm].grasp is not None or ctx.grippers[pull_arm].held_object is not None:
+        raise PlanningError(f"the pulling ({pull_arm}) gripper already holds something")
+    pin = ctx.grippers[pin_arm]
+    pinning = pin.grasp is None and pin.held_object is None
+    fr = ctx.ctl.friction
+    if pinning:
+        # A held gripper already anchors its side; a free one presses the film onto the table.
+        pin.set_finger_contacts(True)
+        ctx.approach({pin_arm: (np.array([*pin_xy, 0.006]), tool_frame(0.0))})
+        x = ctx.scene.positions
+        under = (np.linalg.norm(x[:, :2] - pin_xy, axis=1) < PIN_RADIUS) & (x[:, 2] < 0.02)
+        extra = np.zeros(len(x))
+        if under.any():
+            extra[under] = PIN_FORCE / under.sum()
+        fr.extra_normal = extra
+        ctx.data["pinned_vertices"] = int(under.sum())
+    try:
+        heading = ctx.outward(pull_xy)
+        ctx.grasp({pull_arm: (pull_xy, tool_frame(heading))})
+        g = ctx.grippers[pull_arm]
+        layers0 = g.grasp.n_layers if g.grasp else 0
+        top = np.array([*pull_xy, p.height])
+        reason = {"why": "height"}
+
+        def over_limit() -> bool:
+            tau = g.pull_force() * WRIST_OFFSET
+            reason["tau"] = max(reason.get("tau", 0.0), tau)
+            if tau >= p.torque_limit:
+                reason["why"] = "torque"
+                return True
+            return False
+
+        ctx.ctl.move({pull_arm: (top, g.rot)}, speed=PULL_SPEED, stop=over_limit)
+        ctx.data["pull_height_m"] = round(float(g.pos[2]), 4)
+        ctx.data["pull_stopped_on"] = reason["why"]
+        ctx.data["pull_peak_torque_nm"] = round(float(reason.get("tau", 0.0)), 4)
+        ctx.data["layers_before"] = layers0
+        ctx.data["layers_after"] = g.grasp.n_layers if g.grasp else 0
+    finally:
+        fr.extra_normal = None
+    if pinning:
+        pin.set_finger_contacts(False)
+        ctx.ctl.move({pin_arm: (pin.pos + np.array([0, 0, 0.1]), pin.rot)}, speed=0.5)
+        ctx.home((pin_arm,))
+    ctx.ctl.wait(0.3)
+
+
+def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
+    """Grasp each object at its known pose and release it above its target point."""
+    sc = ctx.scene
+    placed = []
+    for i, target in enumerate(p.targets[: len(sc.object_body)]):
+        txy = ctx.xy(target)
+        ob = sc.object_positions()[i]
+        arm = ctx.arm_for(ob[:2])
+        g = ctx.grippers[arm]
+        g.set_finger_contacts(False)
+        top = ob[2] + OBJECT_HEIGHT / 2
+        grasp = np.array([ob[0], ob[1], top - OBJECT_GRASP_DEPTH])
+        ctx.approach({arm: (grasp, tool_frame(0.0))})
+        g.hold_object(i)
+        ctx.ctl.must_hold.add(arm)
+        bag_top = float(sc.positions[:, 2].max())
+        carry = min(0.7, max(0.3, bag_top + OBJECT_HEIGHT + 0.05))
+        ctx.go(arm, np.array([ob[0], ob[1], carry]), speed=CARRY_SPEED)
+        ctx.go(arm, np.array([txy[0], txy[1], carry]), speed=CARRY_SPEED)
+        release_tcp = p.release_height + OBJECT_HEIGHT - OBJECT_GRASP_DEPTH
+        ctx.go(arm, np.array([txy[0], txy[1], release_tcp]), speed=0.3)
+        ctx.ctl.must_hold.discard(arm)
+        g.open()
+        ctx.ctl.wait(0.8)
+        ctx.go(arm, np.array([txy[0], txy[1], carry]), speed=0.5)
+        placed.append(i)
+    ctx.data["released"] = placed
+
+
+def lift(ctx: SkillContext, p: Lift) -> None:
+    """Raise every gripper that holds the bag to ``height``."""
+    holding = [a for a, g in ctx.grippers.items() if g.grasp is not None]
+    if not holding:
+        raise MissedGraspError("Lift: neither gripper holds the bag")
+    for a in holding:
+        ctx.ctl.must_hold.add(a)
+    targets = {}
+    for a in holding:
+        g = ctx.grippers[a]
+        targets[a] = (np.array([g.pos[0], g.pos[1], p.height]), g.rot)
+    ctx.ctl.move(targets, speed=LIFT_SPEED)
+    ctx.ctl.wait(1.0)
+    ctx.data["holding"] = holding
+
+
+SKILLS = {
+    Recenter: recenter,
+    Rotate: rotate,
+    Shake: shake,
+    Fold: fold,
+    Compress: compress,
+    Flip: flip,
+    Dilate: dilate,
+    PinPull: pin_pull,
+    InsertObjects: insert_objects,
+    Lift: lift,
+}
+"""Primitive type -> physical implementation."""
+
+
+def skill_for(primitive: Primitive):  # noqa: ANN201
+    """The implementation of a primitive's type."""
+    return SKILLS[type(primitive)]
+
+
+__all__ = ["SELF_COLLISION_PHASES", "SKILLS", "GraspLostError", "MissedGraspError", "SkillContext", "skill_for"]
