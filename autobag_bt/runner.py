@@ -169,10 +169,8 @@ class TrialRunner:
         records = self.context.skills.records
         counted = sum(r.counted for r in records)
         tip = self.tree.root.tip()
-        self._print(
-            f"tick {self.tree.count:5d}  actions {counted:2d}  "
-            f"{tip.name if tip else '-'} [{tip.status.value if tip else ''}] {tip.feedback_message if tip else ''}"
-        )
+        state = f"actions {counted:2d}  " + (f"{tip.name} [{tip.status.value}] {tip.feedback_message}" if tip else "-")
+        self._print(f"tick {self.tree.count:5d}  {state}", key=state)
 
     def _log_action(self, record: ActionRecord) -> None:
         for cb in self.on_action:
@@ -220,11 +218,11 @@ class TrialRunner:
             extra=extra,
         )
 
-    def _print(self, line: str, final: bool = False) -> None:
-        """Status line: rewritten in place on a terminal, one line per change otherwise."""
+    def _print(self, line: str, *, key: str | None = None, final: bool = False) -> None:
+        """Status line: rewritten in place on a terminal, one line per change of ``key`` otherwise."""
         if self.out is None:
             return
-        key = line.split("  ", 1)[-1]  # ignore the tick counter when deciding what changed
+        key = line if key is None else key
         if key == self._last_line and not final:
             return
         self._last_line = key

@@ -58,3 +58,18 @@ def test_ctrl_c_halts_the_skill_stops_the_robot_and_keeps_the_log(tmp_path):
     assert log[-1]["event"] == "end"
     assert any(x["event"] == "action" and x["outcome"]["status"] == "cancelled" for x in log)
     ctx.skills.close()
+
+
+def test_status_lines_only_when_something_changes(tmp_path):
+    import io
+
+    backend = ScriptedBackend(bag_states(), "upward", transitions=OPEN)
+    ctx = make_context(backend, threaded=True)
+    out = io.StringIO()
+    result = TrialRunner(load_tree(TREE), ctx, period=0.001, out=out).run()
+    ctx.skills.close()
+    lines = out.getvalue().splitlines()
+    assert lines[-1].startswith("success")
+    states = [line.split("  ", 1)[1] for line in lines[:-1]]
+    assert states and all(a != b for a, b in zip(states, states[1:], strict=False))  # one line per change
+    assert len(lines) - 1 <= result.ticks
