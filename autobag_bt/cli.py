@@ -8,7 +8,6 @@ error, an unknown backend or perception model, a bad option).
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import sys
 from pathlib import Path
 from typing import Any
@@ -98,68 +97,63 @@ def cmd_nodes(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    """Run a tree on a backend and write the run directory."""
-    import numpy as np
-
-    from autobag_bt.backend import UnknownBackendError, load_backend
-    from autobag_bt.context import Context
-    from autobag_bt.judge import GroundTruth, Judge
-    from autobag_bt.params import PAPER
-    from autobag_bt.perception import PerceptionService, load_model
-    from autobag_bt.runlog import RunLog
-    from autobag_bt.runner import TrialRunner
-    from autobag_bt.skills import SkillRunner
-
-    root = _load(args.file, _parse_sets(args.set))
-    if args.perception is None:
-        raise BadInputError(
-            "no trained perception model is installed yet: pass --perception oracle to use the "
-            "simulator's ground-truth segmentation (measures the controller apart from perception)"
-        )
-    try:
-        model = load_model(args.perception)
-    except LookupError as e:
-        raise BadInputError(str(e)) from e
+def _backend_options(args: argparse.Namespace) -> dict[str, Any]:
     options: dict[str, Any] = dict(_parse_sets(args.option))
     if args.bag is not None:
         options["bag"] = args.bag
-    if args.seed is not None:
-        options["seed"] = args.seed
-    if args.tier is not None:
+    if getattr(args, "tier", None) is not None:
         options["tier"] = args.tier
+    return options
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run a tree on a backend and write the run directory."""
+    from autobag_bt.trial import TrialConfig, TrialSetupError, run_trial
+
+    cfg = TrialConfig(
+        tree=args.file,
+        backend=args.backend,
+        perception=args.perception,
+        seed=args.seed,
+        out=Path(args.out) if args.out else None,
+        time_limit=args.time_limit,
+        parameters=_parse_sets(args.set),
+        backend_options=_backend_options(args),
+    )
     try:
-        backend = load_backend(args.backend, **options)
-    except UnknownBackendError as e:
+        result, out = run_trial(cfg)
+    except TrialSetupError as e:
         raise BadInputError(str(e)) from e
-    except (TypeError, ValueError, KeyError) as e:
-        raise BadInputError(f"backend '{args.backend}' rejected its options {options}: {e}") from e
-    out = Path(args.out or Path("runs") / _dt.datetime.now().strftime("%Y%m%d-%H%M%S"))
-    skills = SkillRunner(backend)
-    try:
-        backend.reset(seed=args.seed)
-        ctx = Context(
-            backend=backend,
-            perception=PerceptionService(model),
-            skills=skills,
-            rng=np.random.default_rng(args.seed),
-        )
-        judge = Judge(backend, objects=PAPER.protocol.objects) if isinstance(backend, GroundTruth) else None
-        runner = TrialRunner(root, ctx, log=RunLog(out), time_limit=args.time_limit, judge=judge)
-        result = runner.run(
-            extra={
-                "tree": str(args.file),
-                "backend": args.backend,
-                "seed": args.seed,
-                "perception": args.perception,
-                **options,
-            }
-        )
-    finally:
-        skills.close()
-        backend.close()
-    print(f"run directory: {out}  (result.json, log.jsonl, steps/)")
+    print(f"run directory: {out}  (result.json, log.jsonl, steps/, trial.mp4)")
     return EXIT_OK if result.status == "success" else EXIT_RUN_FAILURE
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """Run seeded trials per tier in parallel and summarise them in the paper's terms."""
+    from autobag_bt.evaluate import evaluate
+    from autobag_bt.trial import TrialConfig, TrialSetupError
+
+    base = TrialConfig(
+        tree=args.file,
+        backend=args.backend,
+        perception=args.perception,
+        time_limit=args.time_limit,
+        parameters=_parse_sets(args.set),
+        backend_options=_backend_options(args),
+    )
+    try:
+        summary = evaluate(
+            base,
+            tiers=args.tiers,
+            seeds=range(args.first_seed, args.first_seed + args.seeds),
+            jobs=args.jobs,
+            out=Path(args.out),
+        )
+    except TrialSetupError as e:
+        raise BadInputError(str(e)) from e
+    print(summary.markdown())
+    print(f"summary: {Path(args.out) / 'summary.md'}")
+    return EXIT_OK if summary.errors == 0 else EXIT_RUN_FAILURE
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -200,6 +194,23 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
     r.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="backend constructor option")
     r.set_defaults(func=cmd_run)
+
+    e = sub.add_parser(
+        "evaluate", help="seeded trials per tier, summarised as the paper's table", description=cmd_evaluate.__doc__
+    )
+    e.add_argument("file", metavar="FILE")
+    e.add_argument("--backend", default="mujoco", help="registered backend name (default: mujoco)")
+    e.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle'")
+    e.add_argument("--bag", default=None, help="bag name (train1..train4, test)")
+    e.add_argument("--tiers", type=int, nargs="+", default=[1, 2, 3], choices=(1, 2, 3), help="tiers (default: 1 2 3)")
+    e.add_argument("--seeds", type=int, default=10, help="trials per tier (default: 10)")
+    e.add_argument("--first-seed", type=int, default=0, help="first seed (default: 0)")
+    e.add_argument("--jobs", type=int, default=2, help="trials run at once, one process each (default: 2)")
+    e.add_argument("--time-limit", type=float, default=None, metavar="S", help="wall-time limit per trial (s)")
+    e.add_argument("--out", default="runs/evaluate", metavar="DIR", help="one run directory per trial + summary")
+    e.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
+    e.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="backend constructor option")
+    e.set_defaults(func=cmd_evaluate)
     return p
 
 

@@ -127,3 +127,35 @@ def test_run_bad_tree_runs_nothing(tmp_path, scripted_backend):
     bad.write_text("version: 1\ntree: {type: Lift, height: 9.0}\n")
     assert main(["run", str(bad), "--backend", "scripted", "--perception", "oracle", "--out", str(tmp_path / "r")]) == 2
     assert not scripted_backend and not (tmp_path / "r").exists()
+
+
+def test_evaluate_summarises_tiers_in_the_papers_terms(tmp_path, scripted_backend, capsys):
+    out = tmp_path / "eval"
+    rc = main(
+        [
+            "evaluate",
+            TREE,
+            "--backend",
+            "scripted",
+            "--perception",
+            "oracle",
+            "--tiers",
+            "1",
+            "2",
+            "--seeds",
+            "2",
+            "--jobs",
+            "1",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["expected"] == 4 and len(summary["trials"]) == 4
+    rows = {r["tier"]: r for r in summary["rows"]}
+    assert rows[1]["open_bag"] == 2 and rows[1]["success_n1"] == 2 and rows[1]["success_n2"] == 0
+    assert rows[1]["failure_modes"]["D"] == 2  # the double keeps one of two bottles
+    assert (out / "tier2" / "seed001" / "result.json").exists()
+    assert "| 1 | 2 | 2/2 |" in (out / "summary.md").read_text()
+    assert {b.options["tier"] for b in scripted_backend} == {1, 2}

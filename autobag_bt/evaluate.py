@@ -1,0 +1,194 @@
+"""Evaluation sweeps: seeded trials per tier, in parallel, summarised as the paper's Table I.
+
+Each trial runs in its own worker process (a simulator is single-threaded; one process a
+core) and writes its own run directory ``OUT/tier<T>/seed<NNN>/``. The summary, per
+tier: Open Bag, #Placed and #Contained (mean +- std), n >= 1 and n = 2 successes,
+failure modes (A)-(E), actions and wall time per trial. It is written as
+``OUT/summary.json`` and ``OUT/summary.md`` after every finished trial, so an
+interrupted sweep keeps what it measured.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import json
+import multiprocessing
+import statistics
+import sys
+import time
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from autobag_bt.trial import TrialConfig, TrialSetupError, run_trial
+
+MODES = ("A", "B", "C", "D", "E")
+
+
+def _one(cfg: TrialConfig) -> dict[str, Any]:
+    """Worker: run one trial silently, return its result.json content (errors included)."""
+    t0 = time.time()
+    try:
+        result, _ = run_trial(cfg, status=None)
+        out = result.to_dict()
+    except TrialSetupError:
+        raise
+    except Exception as e:  # a crashed trial is a data point, not the end of the sweep
+        out = {"status": "error", "message": f"{type(e).__name__}: {e}"}
+    out.setdefault("tier", cfg.backend_options.get("tier"))
+    out.setdefault("seed", cfg.seed)
+    out["wall_s"] = round(time.time() - t0, 2)
+    return out
+
+
+def _mean_std(xs: list[float]) -> str:
+    if not xs:
+        return "-"
+    sd = statistics.pstdev(xs) if len(xs) > 1 else 0.0
+    return f"{statistics.mean(xs):.1f} +- {sd:.1f}"
+
+
+@dataclass
+class Summary:
+    """Results of a sweep.
+
+    Attributes:
+        trials: Every trial's ``result.json`` content (plus ``wall_s``), in finishing order.
+        expected: Trials planned.
+    """
+
+    trials: list[dict[str, Any]] = field(default_factory=list)
+    expected: int = 0
+
+    @property
+    def errors(self) -> int:
+        """Trials that crashed or whose backend failed to judge."""
+        return sum(t.get("status") == "error" for t in self.trials)
+
+    def by_tier(self) -> dict[Any, list[dict[str, Any]]]:
+        """Trials grouped by tier."""
+        out: dict[Any, list[dict[str, Any]]] = {}
+        for t in sorted(self.trials, key=lambda t: (str(t.get("tier")), t.get("seed") or 0)):
+            out.setdefault(t.get("tier"), []).append(t)
+        return out
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row a tier of the paper's measures."""
+        rows = []
+        for tier, ts in self.by_tier().items():
+            n = len(ts)
+            judged = [t for t in ts if "open_bag" in t]
+            modes = Counter(t.get("failure_mode") for t in judged if t.get("failure_mode"))
+            rows.append(
+                {
+                    "tier": tier,
+                    "trials": n,
+                    "open_bag": sum(bool(t.get("open_bag")) for t in judged),
+                    "placed": _mean_std([t["placed"] for t in judged]),
+                    "contained": _mean_std([t["contained"] for t in judged]),
+                    "success_n1": sum(bool(t.get("success_n1")) for t in judged),
+                    "success_n2": sum(bool(t.get("success_n2")) for t in judged),
+                    "failure_modes": {m: modes.get(m, 0) for m in MODES},
+                    "errors": sum(t.get("status") == "error" for t in ts),
+                    "actions": _mean_std([t["actions"] for t in judged]),
+                    "wall_s": _mean_std([t["wall_s"] for t in ts]),
+                }
+            )
+        return rows
+
+    def markdown(self) -> str:
+        """The summary as a Markdown table (the paper's Table I columns and more)."""
+        head = (
+            "| tier | trials | Open Bag | #Placed | #Contained | n>=1 | n=2 | modes A/B/C/D/E | errors "
+            "| actions | wall s |\n|---|---|---|---|---|---|---|---|---|---|---|"
+        )
+        lines = [head]
+        for r in self.rows():
+            n = r["trials"]
+            modes = "/".join(str(r["failure_modes"][m]) for m in MODES)
+            lines.append(
+                f"| {r['tier']} | {n} | {r['open_bag']}/{n} | {r['placed']} | {r['contained']} | "
+                f"{r['success_n1']}/{n} | {r['success_n2']}/{n} | {modes} | {r['errors']} | "
+                f"{r['actions']} | {r['wall_s']} |"
+            )
+        return "\n".join(lines) + "\n"
+
+    def write(self, out: Path) -> None:
+        """Write summary.json and summary.md."""
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "summary.json").write_text(
+            json.dumps({"expected": self.expected, "rows": self.rows(), "trials": self.trials}, indent=2, default=str)
+        )
+        (out / "summary.md").write_text(
+            f"# Evaluation ({len(self.trials)}/{self.expected} trials)\n\n{self.markdown()}"
+        )
+
+
+def evaluate(
+    base: TrialConfig,
+    *,
+    tiers: Iterable[int],
+    seeds: Iterable[int],
+    jobs: int = 2,
+    out: Path,
+    progress: Any = sys.stderr,
+) -> Summary:
+    """Run ``tiers x seeds`` trials of ``base``, ``jobs`` at a time.
+
+    Args:
+        base: Trial template (tree, backend, perception, options).
+        tiers: Tiers to run (passed as backend option ``tier``).
+        seeds: Seeds per tier.
+        jobs: Worker processes; 1 runs the trials in this process, one after another.
+        out: Sweep directory.
+        progress: Stream for one line per finished trial (``None``: silent).
+
+    Returns:
+        The summary (also written to ``out``).
+
+    Raises:
+        TrialSetupError: If the first trial's set-up is rejected (bad tree, backend, ...).
+    """
+    configs = [
+        dataclasses.replace(
+            base,
+            seed=seed,
+            out=out / f"tier{tier}" / f"seed{seed:03d}",
+            backend_options={**base.backend_options, "tier": tier},
+        )
+        for tier in tiers
+        for seed in seeds
+    ]
+    summary = Summary(expected=len(configs))
+    t0 = time.time()
+
+    def record(trial: dict[str, Any]) -> None:
+        summary.trials.append(trial)
+        summary.write(out)
+        if progress is not None:
+            print(
+                f"[{len(summary.trials)}/{len(configs)} {time.time() - t0:6.0f} s] tier {trial.get('tier')} "
+                f"seed {trial.get('seed')}: {trial.get('status')}, n>=1 {trial.get('success_n1')}, "
+                f"mode {trial.get('failure_mode')}, {trial.get('actions')} actions, {trial['wall_s']:.0f} s",
+                file=progress,
+                flush=True,
+            )
+
+    if jobs <= 1:  # in this process, one after another
+        for c in configs:
+            record(_one(c))
+        return summary
+    ctx = multiprocessing.get_context("spawn")  # fresh interpreter per worker: no inherited GL/physics state
+    with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        futures = [pool.submit(_one, c) for c in configs]
+        try:
+            for fut in concurrent.futures.as_completed(futures):
+                record(fut.result())
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+    return summary

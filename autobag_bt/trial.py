@@ -1,0 +1,120 @@
+"""One trial from a configuration: load the tree, make the backend, run, judge, log.
+
+Shared by ``autobag-bt run`` and ``autobag-bt evaluate`` (which runs many of these in
+worker processes). Problems the user can fix raise :class:`TrialSetupError` before
+anything moves.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from autobag_bt.runner import RunResult
+
+
+class TrialSetupError(ValueError):
+    """Bad input: a tree file error, an unknown backend or model, a rejected option."""
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """What a trial runs.
+
+    Attributes:
+        tree: Tree file.
+        backend: Registered backend name.
+        perception: Perception model name; required (the oracle is never a default).
+        seed: Seed of the scene and of sampled grasp points.
+        out: Run directory; default ``runs/<date-time>``.
+        time_limit: Wall-time limit (s).
+        parameters: Overrides of the tree's ``parameters:``.
+        backend_options: Backend constructor options (e.g. ``bag``, ``tier``).
+    """
+
+    tree: str
+    backend: str = "mujoco"
+    perception: str | None = None
+    seed: int | None = None
+    out: Path | None = None
+    time_limit: float | None = None
+    parameters: dict[str, Any] = field(default_factory=dict)
+    backend_options: dict[str, Any] = field(default_factory=dict)
+
+    def run_dir(self) -> Path:
+        """The run directory this trial writes."""
+        return Path(self.out) if self.out else Path("runs") / _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+
+
+def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[RunResult, Path]:
+    """Run one trial and write its run directory.
+
+    Args:
+        cfg: The trial.
+        status: Stream for the status line (``None``: silent).
+
+    Returns:
+        The result (also in ``RUN_DIR/result.json``) and the run directory.
+
+    Raises:
+        TrialSetupError: For input the user can fix; nothing has moved then.
+    """
+    from autobag_bt.backend import UnknownBackendError, load_backend
+    from autobag_bt.context import Context
+    from autobag_bt.judge import GroundTruth, Judge
+    from autobag_bt.loader import TreeFileError, load_tree
+    from autobag_bt.params import PAPER
+    from autobag_bt.perception import PerceptionService, load_model
+    from autobag_bt.runlog import RunLog
+    from autobag_bt.runner import TrialRunner
+    from autobag_bt.skills import SkillRunner
+
+    try:
+        root = load_tree(cfg.tree, parameters=cfg.parameters or None)
+    except TreeFileError as e:
+        raise TrialSetupError(str(e)) from e
+    if cfg.perception is None:
+        raise TrialSetupError(
+            "no trained perception model is installed yet: pass --perception oracle to use the "
+            "simulator's ground-truth segmentation (measures the controller apart from perception)"
+        )
+    try:
+        model = load_model(cfg.perception)
+    except LookupError as e:
+        raise TrialSetupError(str(e)) from e
+    options = dict(cfg.backend_options)
+    if cfg.seed is not None:
+        options["seed"] = cfg.seed
+    try:
+        backend = load_backend(cfg.backend, **options)
+    except UnknownBackendError as e:
+        raise TrialSetupError(str(e)) from e
+    except (TypeError, ValueError, KeyError) as e:
+        raise TrialSetupError(f"backend '{cfg.backend}' rejected its options {options}: {e}") from e
+    out = cfg.run_dir()
+    skills = SkillRunner(backend)
+    try:
+        backend.reset(seed=cfg.seed)
+        ctx = Context(
+            backend=backend, perception=PerceptionService(model), skills=skills, rng=np.random.default_rng(cfg.seed)
+        )
+        judge = Judge(backend, objects=PAPER.protocol.objects) if isinstance(backend, GroundTruth) else None
+        runner = TrialRunner(root, ctx, log=RunLog(out), time_limit=cfg.time_limit, judge=judge, out=status)
+        result = runner.run(
+            extra={
+                "tree": str(cfg.tree),
+                "backend": cfg.backend,
+                "seed": cfg.seed,
+                "perception": cfg.perception,
+                **options,
+            }
+        )
+    finally:
+        skills.close()
+        backend.close()
+    return result, out
