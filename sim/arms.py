@@ -205,9 +205,13 @@ class Gripper:
     def set_finger_contacts(self, on: bool) -> None:
         """Let the fingers touch the bag (pushing, pinning, dilating) or pass through it."""
         ct, ca = FINGER_CONTACT if on else (0, 0)
+        m = self.scene.model
         for g in self.scene.fingers[self.name]:
-            self.scene.model.geom_contype[g] = ct
-            self.scene.model.geom_conaffinity[g] = ca
+            m.geom_contype[g] = ct
+            m.geom_conaffinity[g] = ca
+        # The broad phase filters by the per-body union of its geoms' bits, compiled once.
+        m.body_contype[self._body] = ct
+        m.body_conaffinity[self._body] = ca
 
     def finger_wrench(self) -> tuple[np.ndarray, np.ndarray]:
         """Total contact force on the fingers and its torque about the wrist (world frame).

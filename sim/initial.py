@@ -87,15 +87,19 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator) -
     if tier == 1:
         sc.set_positions(_place(rest, _rz(yaw), offset, r))
         depth_axis = _rz(yaw)[:, 1]  # rest y: front (-) to back (+)
-        rim = mesh.rim_ring
-        squeeze = float(rng.uniform(0.6, 0.9))
+        # Squeeze the upper body front to back (more towards the rim), like a hand pressing
+        # the mouth into a slit; the handles are left alone.
+        h = mesh.spec.body_height
+        upper = np.flatnonzero((rest[:, 2] > 0.4 * h) & (rest[:, 2] <= h + 1e-9))
+        weight = ((rest[upper, 2] - 0.4 * h) / (0.6 * h))[:, None]
+        squeeze = float(rng.uniform(0.5, 0.8))
 
         def field(x: np.ndarray, v: np.ndarray) -> np.ndarray:
             f = np.zeros_like(x)
-            c = x[rim].mean(axis=0)
-            along = (x[rim] - c) @ depth_axis
-            target = along * (1 - squeeze)
-            f[rim] = ((target - along) * 0.05)[:, None] * depth_axis[None, :] - 0.001 * v[rim]
+            c = x[upper].mean(axis=0)
+            along = (x[upper] - c) @ depth_axis
+            pull = (-squeeze * along)[:, None] * depth_axis[None, :]
+            f[upper] = 0.02 * weight * pull - 0.0005 * v[upper]
             return f
 
         _run(backend, 0.8, field)
@@ -111,11 +115,10 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator) -
             c = x.mean(axis=0)
             rel = x - c
             f = np.zeros_like(x)
-            f[:, :2] = -rel[:, :2] * 0.004
+            f[:, :2] = -rel[:, :2] * 0.01
             # a smooth random field: a few random modes over the bag
             waves = np.sin(rel @ centre_noise[:3].T * 20 + centre_noise[3])
-            f += 0.0006 * waves @ centre_noise[:3] / 3
-            f[:, 2] += -0.0002
+            f += 0.001 * waves @ centre_noise[:3] / 3
             return f - 0.0005 * v
 
         _run(backend, 1.2, crumple)

@@ -116,9 +116,11 @@ def _gripper_xml(name: str, pos: tuple[float, float, float], rgba: str) -> str:
       <inertial pos="0 0 0.03" mass="{GRIPPER_MASS}" diaginertia="4e-4 4e-4 2e-4"/>
       <site name="{name}_tcp" size="0.004" rgba="1 0 0 1" group="4"/>
       <geom name="{name}_finger_a" type="box" size="{fx} {fy} {fz}" pos="{-off} 0 {fz}" rgba="{rgba}"
-            contype="0" conaffinity="0" friction="0.8 0.01 0.001" group="1" mass="0"/>
+            contype="0" conaffinity="0" friction="0.8 0.01 0.001" group="1" mass="0"
+            priority="2" solref="0.004 1" solimp="0.95 0.99 0.001"/>
       <geom name="{name}_finger_b" type="box" size="{fx} {fy} {fz}" pos="{off} 0 {fz}" rgba="{rgba}"
-            contype="0" conaffinity="0" friction="0.8 0.01 0.001" group="1" mass="0"/>
+            contype="0" conaffinity="0" friction="0.8 0.01 0.001" group="1" mass="0"
+            priority="2" solref="0.004 1" solimp="0.95 0.99 0.001"/>
       <geom name="{name}_palm" type="box" size="{px} {py} {pz}" pos="0 0 {2 * fz + pz}" rgba="{rgba}"
             contype="0" conaffinity="0" group="1" mass="0"/>
       <geom name="{name}_wrist" type="cylinder" size="0.022 0.03" pos="0 0 {2 * fz + 2 * pz + 0.03}"
@@ -258,8 +260,8 @@ class Scene:
 
     @property
     def positions(self) -> np.ndarray:
-        """Current ``(N, 3)`` bag vertex positions (a copy)."""
-        return self.data.flexvert_xpos[self.model.flex_vertadr[self.flex] :][: self.mesh.nvert].copy()
+        """Current ``(N, 3)`` bag vertex positions (from ``qpos``, so always the current state)."""
+        return self.rest + self.data.qpos[self.vert_qpos]
 
     @property
     def velocities(self) -> np.ndarray:

@@ -60,6 +60,8 @@ PIN_RADIUS = 0.025
 """Radius (m) of the film patch a pinning finger presses."""
 DILATE_SPEED = 0.05
 """Speed (m/s) of each Dilate finger."""
+TORQUE_FILTER = 0.05
+"""Time constant (s) of the wrist torque low-pass filter."""
 DILATE_DEPTH = 0.03
 """How far (m) below the local rim Dilate's fingers go."""
 PULL_SPEED = 0.10
@@ -194,7 +196,7 @@ class SkillContext:
         up = {}
         for a in moving:
             g = self.grippers[a]
-            up[a] = (np.array([*g.pos[:2], max(g.pos[2], 0.3)]), tool_frame(0.0))
+            up[a] = (np.array([*g.pos[:2], max(g.pos[2], 0.3)]), g.rot)
         self.ctl.move(up, speed=FREE_SPEED)
         self.ctl.move({a: (np.array(HOME[a]), tool_frame(0.0)) for a in moving}, speed=FREE_SPEED)
 
@@ -352,10 +354,16 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
         if g.pos[2] < above[a][0][2]:
             ctx.ctl.move({a: (np.array([*g.pos[:2], above[a][0][2]]), g.rot)}, speed=FREE_SPEED)
     ctx.ctl.move(above, speed=FREE_SPEED)
+    # The fingers slip into the opening (they are thin and the rim gives way); they touch
+    # the film from there on, so the spread pushes the walls apart.
+    ctx.ctl.move(targets, speed=0.3)
     for g in ctx.grippers.values():
         g.set_finger_contacts(True)
-    ctx.ctl.move(targets, speed=0.2)
+    ctx.ctl.wait(0.1)
     start = {a: targets[a][0].copy() for a in targets}
+    # Tare the wrist sensors: the torque limit applies to what the spread adds.
+    tare = {a: ctx.grippers[a].finger_wrench()[1] for a in targets}
+    smooth = {a: np.zeros(3) for a in targets}
     moved = {"left": 0.0, "right": 0.0}
     stopped = {"left": "", "right": ""}
     peak = {"left": 0.0, "right": 0.0}
@@ -366,7 +374,9 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
             if stopped[a]:
                 continue
             _, tq = ctx.grippers[a].finger_wrench()
-            tau = float(np.linalg.norm(tq))
+            # A wrist F/T sensor is low-pass filtered (here 50 ms); contacts chatter step to step.
+            smooth[a] += (tq - tare[a] - smooth[a]) * min(1.0, dt / TORQUE_FILTER)
+            tau = float(np.linalg.norm(smooth[a]))
             peak[a] = max(peak[a], tau)
             if tau >= p.torque_limit:
                 stopped[a] = "torque"

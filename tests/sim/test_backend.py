@@ -1,0 +1,136 @@
+"""The backend protocol, camera mapping, calibration, refusal, determinism and faults."""
+
+import threading
+
+import numpy as np
+import pytest
+
+from autobag_bt.backend import Backend, CancelToken, OutcomeStatus, load_backend
+from autobag_bt.perception import SegClass
+from autobag_bt.primitives import Dilate, Recenter, Shake
+from sim.demo import bag_centre, demo_primitive
+from sim.scene import PERCEPTION_RESOLUTION, project
+from tests.sim.conftest import run
+
+pytestmark = pytest.mark.sim
+
+
+def test_registered_and_implements_the_protocol():
+    b = load_backend("mujoco", bag="train2", resolution="160x120")
+    try:
+        assert isinstance(b, Backend) and b.name == "mujoco"
+        obs = b.reset(seed=3)
+        assert obs.rgb.shape == (120, 160, 3) and obs.rgb.dtype == np.uint8
+        full = b.observe(uv=True, ground_truth=True)
+        assert full.index == obs.index + 1
+        assert full.uv.shape == obs.rgb.shape and full.labels.shape == obs.rgb.shape[:2]
+        assert (full.labels == SegClass.BAG).sum() > 100
+    finally:
+        b.close()
+
+
+def test_camera_maps_table_points_to_where_they_are_rendered(backend):
+    cam = backend.camera
+    assert (cam.width, cam.height) == PERCEPTION_RESOLUTION
+    pts = np.array([[0.0, 0.0], [0.3, -0.2], [-0.4, 0.3]])
+    uv = cam.table_to_pixel(pts)
+    uv3 = project(np.hstack([pts, np.zeros((3, 1))]), cam.width, cam.height)
+    assert np.allclose(uv, uv3, atol=1e-9)
+    assert np.allclose(cam.pixel_to_table(uv), pts)
+
+
+def test_calibration_is_positive_and_above_what_a_trial_shows(backend):
+    cal = backend.calibration
+    backend.reset(seed=0, tier=2)
+    st = backend.bag_state()
+    assert st["bag_area_px"] <= 1.1 * cal.max_area_px
+    assert st["rim_hull_px"] < cal.max_rim_hull_px
+
+
+def test_refuses_outside_the_workspace(backend):
+    backend.reset(seed=0, tier=2)
+    out = run(backend, Recenter(point=(-40.0, 60.0)))
+    assert out.status is OutcomeStatus.REFUSED and "outside the workspace" in out.message
+
+
+def test_grasp_over_bare_table_misses(backend):
+    backend.reset(seed=0, tier=2)
+    empty = backend.camera.table_to_pixel(np.array([0.40, 0.30]))
+    out = run(backend, Recenter(point=tuple(empty)))
+    assert out.status is OutcomeStatus.MISSED_GRASP
+    assert out.data["right_grasped_vertices"] == 0
+    assert all(g.grasp is None for g in backend.grippers.values())
+
+
+def test_grasp_with_the_bag_between_the_jaws_holds(backend):
+    backend.reset(seed=0, tier=2)
+    start = bag_centre(backend)
+    target = np.array([0.0, 0.0])
+    grasp_xy = start + 0.05 * (target - start) / max(np.linalg.norm(target - start), 1e-6)
+    out = run(backend, Recenter(point=tuple(backend.camera.table_to_pixel(grasp_xy))))
+    assert out.status is OutcomeStatus.DONE, out.message
+    assert out.data["right_grasped_vertices"] + out.data.get("left_grasped_vertices", 0) > 0
+    # The bag came along: its centre moved towards the table centre.
+    assert np.linalg.norm(bag_centre(backend)) < np.linalg.norm(start) or np.linalg.norm(start) < 0.05
+
+
+def test_planning_error_sends_the_grippers_home(backend):
+    backend.reset(seed=0, tier=1)
+    c = backend.camera.table_to_pixel(bag_centre(backend))
+    out = run(backend, Dilate(left=tuple(c), right=tuple(c)))  # both grippers on one point
+    assert out.status is OutcomeStatus.PLANNING_ERROR
+    for name, g in backend.grippers.items():
+        assert g.grasp is None
+        assert abs(g.pos[0]) > 0.5, f"{name} gripper is not home"
+
+
+def test_same_seed_same_trial(backend):
+    a = backend.reset(seed=11, tier=3).rgb
+    xa = backend.positions()
+    out_a = run(backend, demo_primitive(backend, "Rotate"))
+    pa = backend.positions()
+    b = backend.reset(seed=11, tier=3).rgb
+    xb = backend.positions()
+    out_b = run(backend, demo_primitive(backend, "Rotate"))
+    assert np.array_equal(a, b) and np.array_equal(xa, xb)
+    assert out_a.status == out_b.status and np.array_equal(pa, backend.positions())
+    c = backend.reset(seed=12, tier=3)
+    assert not np.array_equal(xa, backend.positions()) and c.index == 0
+
+
+def test_runaway_strain_is_a_fault_and_the_state_is_restored(backend):
+    backend.reset(seed=0, tier=2)
+    before = backend.positions()
+    sc = backend.scene
+    ctl = backend.ctl
+    original = ctl.step
+    count = {"n": 0}
+
+    def sabotaged_step():
+        # Half a second in, a few vertices are shot upwards: the film tears apart without a NaN.
+        count["n"] += 1
+        if count["n"] == 50:
+            sc.data.qvel[sc.vert_dof[:5, 2]] = 300.0
+        original()
+
+    ctl.step = sabotaged_step
+    try:
+        out = run(backend, demo_primitive(backend, "Rotate"))
+    finally:
+        ctl.step = original
+    assert out.status is OutcomeStatus.FAULT
+    assert "strain" in out.message or "speed" in out.message
+    assert np.array_equal(backend.positions(), before)
+    assert np.isfinite(sc.data.qpos).all()
+
+
+def test_cancel_stops_the_primitive(backend):
+    backend.reset(seed=0, tier=2)
+    token = CancelToken()
+    timer = threading.Timer(0.5, token.cancel)
+    timer.start()
+    out = backend.execute(demo_primitive(backend, "Shake"), token)
+    timer.join()
+    assert out.status is OutcomeStatus.CANCELLED
+    assert out.data["sim_time_s"] < Shake(point=(0, 0)).repetitions / Shake(point=(0, 0)).frequency
+    backend.home()
