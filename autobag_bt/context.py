@@ -39,6 +39,9 @@ class Context:
             ``"budget_exhausted"``.
         on_frame: Called with each newly captured frame (the run log uses it to record
             the state after each action).
+        observe_after_actions: Capture a frame as soon as each action ends, even if no
+            leaf looks before the next action (the run log sets it, so every action is
+            logged with the state it left).
     """
 
     backend: Backend
@@ -49,6 +52,7 @@ class Context:
     calibration: BagCalibration | None = None
     flags: dict[str, Any] = field(default_factory=dict)
     on_frame: list[Callable[[Observation], None]] = field(default_factory=list)
+    observe_after_actions: bool = False
     _observation: Observation | None = field(default=None, init=False, repr=False)
     _metrics: tuple[int, BagMetrics] | None = field(default=None, init=False, repr=False)
 
@@ -83,6 +87,11 @@ class Context:
             for cb in self.on_frame:
                 cb(self._observation)
         return self._observation
+
+    def action_ended(self) -> None:
+        """Called by a node when it sees its primitive end (main thread, between primitives)."""
+        if self.observe_after_actions and self.skills.active is None:
+            self.observation()
 
     def segmentation(self) -> Segmentation:
         """Segmentation of the current frame (computed once per frame)."""

@@ -16,28 +16,30 @@ from typing import Any, ClassVar
 
 import py_trees
 from py_trees.common import Status
-from py_trees.ports import PortInformation, PortsMixin
 
 from autobag_bt import grasping
-from autobag_bt.context import Context
-from autobag_bt.leaves.base import context_from
+from autobag_bt.leaves.base import UsesContext
 from autobag_bt.nodes import NodeKind, ParamInfo, register_node
 from autobag_bt.params import PAPER
 from autobag_bt.primitives import Primitive, Recenter
 from autobag_bt.skills import SkillHandle
 
 
-class _ContextDecorator(PortsMixin, py_trees.decorators.Decorator):
-    OUTPUT_PORTS: ClassVar[dict[str, PortInformation]] = {}
-
+class _ContextDecorator(UsesContext, py_trees.decorators.Decorator):
     def __init__(self, child: py_trees.behaviour.Behaviour, name: str = "", **kwargs: Any) -> None:
         super().__init__(name=name or type(self).__name__, child=child, **kwargs)
-        self.context: Context | None = None
 
-    def setup(self, **kwargs: Any) -> None:
-        self.context = context_from(self, kwargs)
-        if self._blackboard_client is None:
-            self.setup_ports()
+    def _tick_child(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        """The second half of ``Decorator.tick``: tick the child, then settle our own status."""
+        yield from self.decorated.tick()
+        new_status = self.update()
+        if new_status not in list(Status):
+            self.logger.error(f"invalid status {new_status!r} from update(), setting INVALID")
+            new_status = Status.INVALID
+        if new_status != Status.RUNNING:
+            self.stop(new_status)
+        self.status = new_status
+        yield self
 
 
 @register_node(NodeKind.DECORATOR)
@@ -72,13 +74,16 @@ class RecentreGuard(_ContextDecorator):
         super().__init__(child=child, name=name, **kwargs)
         self.recenter: SkillHandle | None = None
         self.recentred = 0
+        self._seen = False
 
     def initialise(self) -> None:
-        """Start Recenter if the bag is off centre."""
-        assert self.context is not None, f"{self.name}: setup(context=...) first"
+        """Start Recenter if the bag is off centre (and the child may still act)."""
         self.recenter = None
-        seg = self.context.segmentation()
-        offset = grasping.bag_offset(seg, self.context.camera)
+        if any(b.remaining == 0 for b in budgets_above(self)):
+            self.feedback_message = "budget spent: no Recenter for an action that cannot start"
+            return
+        seg = self.ctx.segmentation()
+        offset = grasping.bag_offset(seg, self.ctx.camera)
         if offset is None or offset <= self.get_input("max_offset"):
             self.feedback_message = "bag centred" if offset is not None else "no bag in view"
             return
@@ -88,7 +93,8 @@ class RecentreGuard(_ContextDecorator):
             self.feedback_message = f"off centre, no grasp point: {e}"
             return
         self.feedback_message = f"off centre by {offset * 100:.1f} cm: recentring"
-        self.recenter = self.context.skills.start(
+        self._seen = False
+        self.recenter = self.ctx.skills.start(
             Recenter(point=point, lift_height=self.get_input("lift_height")), node=self.name
         )
         self.recentred += 1
@@ -101,12 +107,10 @@ class RecentreGuard(_ContextDecorator):
             self.status = Status.RUNNING
             yield self
             return
-        yield from self.decorated.tick()
-        new_status = self.update()
-        if new_status != Status.RUNNING:
-            self.stop(new_status)
-        self.status = new_status
-        yield self
+        if self.recenter is not None and self.recenter.record.ended and not self._seen:
+            self._seen = True
+            self.ctx.action_ended()
+        yield from self._tick_child()
 
     def update(self) -> Status:
         """Mirror the child."""
@@ -122,9 +126,13 @@ class RecentreGuard(_ContextDecorator):
 class ActionBudget(_ContextDecorator):
     """Allow at most ``max_actions`` counted primitives beneath; then halt the child and fail.
 
-    Counting starts when the decorator starts. Primitives whose type does not count
-    (Recenter) are always allowed. On exhaustion the context flag
-    ``budget_exhausted`` is set for the run log and the judge.
+    Counting starts when the decorator starts. Recenter is not counted, nor is a
+    primitive the workspace check refused (the robot never moved). The child keeps
+    ticking after the last allowed action so that the state it left is still judged
+    (the 15th action may well open the bag): the first refused primitive fails its leaf
+    and lets the child's loop look once more; the second refusal ends the child. On
+    exhaustion the context flag ``budget_exhausted`` is set for the run log and the
+    judge.
     """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
@@ -140,10 +148,12 @@ class ActionBudget(_ContextDecorator):
     def __init__(self, child: py_trees.behaviour.Behaviour, name: str = "", **kwargs: Any) -> None:
         super().__init__(child=child, name=name, **kwargs)
         self.spent = 0
+        self.refusals = 0
 
     def initialise(self) -> None:
         """Start counting from zero."""
         self.spent = 0
+        self.refusals = 0
 
     @property
     def remaining(self) -> int:
@@ -155,41 +165,39 @@ class ActionBudget(_ContextDecorator):
         return f"{self.spent}/{self.get_input('max_actions')} actions"
 
     def allows(self, primitive: Primitive) -> bool:
-        """Whether ``primitive`` may start now."""
-        return not primitive.counts_toward_budget or self.remaining > 0
+        """Whether ``primitive`` may start now (a refusal is remembered)."""
+        ok = not primitive.counts_toward_budget or self.remaining > 0
+        self.refusals += not ok
+        return ok
 
     def spend(self, primitive: Primitive) -> None:
         """Count a started primitive."""
         if primitive.counts_toward_budget:
             self.spent += 1
 
+    def refund(self, primitive: Primitive) -> None:
+        """Give back a primitive that was refused before the robot moved."""
+        if primitive.counts_toward_budget:
+            self.spent = max(0, self.spent - 1)
+
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
-        """Halt a child that is not mid-action once the budget is spent; otherwise tick it."""
+        """After a second refusal, with nothing moving, halt the child and fail; otherwise tick it."""
         if self.status != Status.RUNNING:
             self.initialise()
-        if self.remaining == 0 and not _action_running(self.decorated):
-            self._exhaust()
+        if self.refusals >= 2 and not _action_running(self.decorated):
+            self.feedback_message = f"budget spent ({self.describe()}): halting"
+            self._flag()
+            self.stop(Status.FAILURE)
             yield self
             return
-        yield from self.decorated.tick()
-        new_status = self.update()
-        if new_status != Status.RUNNING:
-            self.stop(new_status)
-        self.status = new_status
-        yield self
+        yield from self._tick_child()
 
     def update(self) -> Status:
-        """Mirror the child, failing when the budget refused a primitive."""
+        """Mirror the child; a failure after a refusal is the budget's."""
         status = self.decorated.status
-        if status == Status.FAILURE and self.remaining == 0:
+        if status == Status.FAILURE and self.refusals:
             self._flag()
         return status
-
-    def _exhaust(self) -> None:
-        self.feedback_message = f"budget spent ({self.describe()}): halting"
-        self._flag()
-        self.stop(Status.FAILURE)
-        self.status = Status.FAILURE
 
     def _flag(self) -> None:
         if self.context is not None:

@@ -65,8 +65,8 @@ class Summary:
 
     @property
     def errors(self) -> int:
-        """Trials that crashed or whose backend failed to judge."""
-        return sum(t.get("status") == "error" for t in self.trials)
+        """Trials that did not run to their end (crashed, interrupted, timed out) or were not judged."""
+        return sum(r["errors"] for r in self.rows())
 
     def by_tier(self) -> dict[Any, list[dict[str, Any]]]:
         """Trials grouped by tier."""
@@ -80,7 +80,8 @@ class Summary:
         rows = []
         for tier, ts in self.by_tier().items():
             n = len(ts)
-            judged = [t for t in ts if "open_bag" in t]
+            # only trials that ran to their end are judged; interrupted, timed-out and crashed ones are errors
+            judged = [t for t in ts if "open_bag" in t and t.get("status") in ("success", "gave_up", "failure")]
             modes = Counter(t.get("failure_mode") for t in judged if t.get("failure_mode"))
             rows.append(
                 {
@@ -92,7 +93,7 @@ class Summary:
                     "success_n1": sum(bool(t.get("success_n1")) for t in judged),
                     "success_n2": sum(bool(t.get("success_n2")) for t in judged),
                     "failure_modes": {m: modes.get(m, 0) for m in MODES},
-                    "errors": sum(t.get("status") == "error" for t in ts),
+                    "errors": len(ts) - len(judged),
                     "actions": _mean_std([t["actions"] for t in judged]),
                     "wall_s": _mean_std([t["wall_s"] for t in ts]),
                 }

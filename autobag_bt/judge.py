@@ -164,8 +164,8 @@ class Judge:
         elif kind == "Lift":
             self.lifted = self.truth.bag_lifted()
             self.contained = self.truth.objects_in_bag() if self.lifted else 0
-        if not self.truth.bag_in_workspace():
-            self.in_workspace = False
+        if kind != "Lift":  # where the bag lay before the lift; a recentred bag is back in
+            self.in_workspace = self.truth.bag_in_workspace()
 
     def verdict(self) -> Verdict:
         """The verdict of the trial so far."""

@@ -92,7 +92,7 @@ class OraclePerception:
         if observation.labels is None:
             raise ValueError(
                 "oracle perception needs ground-truth labels, which only the simulator gives; "
-                "use a learned model on hardware (--perception unet)"
+                "a real robot needs a learned segmentation model"
             )
         return observation.labels
 

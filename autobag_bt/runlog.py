@@ -7,6 +7,8 @@ Layout of a run directory::
                        visited, only when something changed), "action" (primitive,
                        parameters, outcome, metrics of the frame after it), "end"
       steps/NNN_<kind>.png   overhead frame | segmentation overlay after each action
+                             (initial.png: before the first); NNN_<kind>_labels.png: the
+                             class map itself (uint8, 0 background, 1 bag, 2 rim, 3 handle)
       tree.dot         the tree as Graphviz DOT
       trial.mp4        the trial as a video: the step images, one per action (written at the end)
       result.json      summary (written last, also on Ctrl-C and on errors)
@@ -103,7 +105,10 @@ class RunLog:
         panel = cv2.resize(panel, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
         bar = np.full((22, panel.shape[1], 3), 255, np.uint8)
         cv2.putText(bar, caption[:90], (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-        path = self.dir / "steps" / f"{index:03d}_{kind}.png"
+        stem = "initial" if index < 0 else f"{index:03d}_{kind}"
+        path = self.dir / "steps" / f"{stem}.png"
+        if seg is not None:
+            cv2.imwrite(str(self.dir / "steps" / f"{stem}_labels.png"), seg.labels)
         bgr = cv2.cvtColor(np.concatenate([bar, panel], axis=0), cv2.COLOR_RGB2BGR)
         cv2.imwrite(str(path), bgr)
         self._video_frame(bgr)

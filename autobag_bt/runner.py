@@ -9,7 +9,9 @@ and still writes ``result.json``.
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -21,6 +23,7 @@ from py_trees.common import Status
 from autobag_bt.context import Context
 from autobag_bt.display import dot_graph
 from autobag_bt.judge import Judge
+from autobag_bt.metrics import BagMetrics
 from autobag_bt.runlog import RunLog
 from autobag_bt.skills import ActionRecord
 
@@ -30,7 +33,9 @@ class RunResult:
     """Summary of one run (the body of ``result.json``).
 
     Attributes:
-        status: ``"success"``, ``"failure"``, ``"interrupted"``, ``"timeout"`` or ``"error"``.
+        status: ``"success"`` (the tree succeeded), ``"gave_up"`` (it succeeded only by
+            giving up, e.g. the budget was spent and the formal lift done), ``"failure"``,
+            ``"interrupted"`` (Ctrl-C, SIGTERM), ``"timeout"`` or ``"error"``.
         ticks: Ticks taken.
         actions: Counted actions (Recenter excluded), the paper's number of actions.
         actions_total: All primitives sent or refused, Recenter included.
@@ -61,6 +66,37 @@ class RunResult:
             "flags": self.flags,
             "message": self.message,
         }
+
+
+def _metrics_fields(m: BagMetrics) -> dict[str, Any]:
+    return {
+        "S": m.area_ratio,
+        "A_CH": m.hull_area_ratio,
+        "E_CH": m.elongation,
+        "valid": m.valid,
+        "opening_centre": m.opening_centre,
+        "handle_pixels": m.handle_pixels,
+    }
+
+
+def _safely(step: Callable[[], object]) -> None:
+    """Run a clean-up step; report, but do not raise, its failure (the next steps must run)."""
+    try:
+        step()
+    except Exception as e:  # noqa: BLE001 - clean-up must go on
+        print(f"autobag-bt: clean-up step failed: {type(e).__name__}: {e}", file=sys.stderr)
+
+
+def _raise_keyboard_interrupt_on_sigterm() -> Callable[[], None]:
+    """Treat SIGTERM like Ctrl-C while a run is in progress; return the undo."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, previous)
 
 
 class TrialRunner:
@@ -97,68 +133,87 @@ class TrialRunner:
         self.judge = judge
         if judge is not None:
             context.skills.on_end.append(judge.on_action)
-        self.on_action: list[Callable[[ActionRecord], None]] = []
         self._logged = 0
         self._last_line = ""
         context.on_frame.append(self._log_finished)
+        context.observe_after_actions = log is not None
 
     def run(self, extra: dict[str, Any] | None = None) -> RunResult:
-        """Run to the end and return the summary (also written as ``result.json``)."""
+        """Run to the end and return the summary (also written as ``result.json``).
+
+        Whatever ends the run (the tree, the time limit, Ctrl-C, SIGTERM, an exception),
+        the tree is halted, the robot stopped and ``result.json`` written before this
+        returns or re-raises.
+        """
         t0 = time.time()
-        status, message = "error", ""
-        self.tree.setup(timeout=15.0, context=self.context)
-        if self.log is not None:
-            self.log.event("start", **(extra or {}))
-            (self.log.dir / "tree.dot").write_text(dot_graph(self.tree.root).to_string())
+        status, message = "error", "did not start"
+        restore = _raise_keyboard_interrupt_on_sigterm()
         try:
-            while True:
-                self.tree.tick()
-                self._after_tick()
-                root_status = self.tree.root.status
-                if root_status in (Status.SUCCESS, Status.FAILURE):
-                    status = root_status.value.lower()
-                    message = f"tree ended with {root_status.value}"
-                    break
-                if self.time_limit is not None and time.time() - t0 > self.time_limit:
-                    status, message = "timeout", f"wall-time limit of {self.time_limit:.0f} s reached"
-                    self._halt()
-                    break
-                if self.context.skills.active is not None:
-                    time.sleep(self.period)
+            self.tree.setup(timeout=15.0, context=self.context)
+            if self.log is not None:
+                self.log.event("start", **(extra or {}))
+                (self.log.dir / "tree.dot").write_text(dot_graph(self.tree.root).to_string())
+                self._log_initial_frame()
+            status, message = self._loop(t0)
         except KeyboardInterrupt:
-            status, message = "interrupted", "Ctrl-C: tree halted, robot stopped"
-            self._halt()
-        except Exception as e:
+            status, message = "interrupted", "Ctrl-C or SIGTERM: tree halted, robot stopped"
+        except BaseException as e:
             status, message = "error", f"{type(e).__name__}: {e}"
-            self._halt()
             raise
         finally:
-            self._after_tick()
-            if self.context.skills.active is None:
-                self.context.invalidate()
-                self._log_finished(self.context.observation())  # the state after the last action
+            restore()
+            _safely(self._halt)
+            _safely(self._log_last_frame)
             result = self._result(status, message, time.time() - t0, extra)
             if self.log is not None:
-                self.log.event("end", **result.to_dict())
-                self.log.write_json("result.json", result.to_dict())
-                self.log.close()
+                _safely(lambda: self.log.write_json("result.json", result.to_dict()))
+                _safely(lambda: self.log.event("end", **result.to_dict()))
+                _safely(self.log.close)
             self._print(f"{status}: {message}", final=True)
         return result
 
+    def _loop(self, t0: float) -> tuple[str, str]:
+        while True:
+            self.tree.tick()
+            self._after_tick()
+            root_status = self.tree.root.status
+            if root_status == Status.SUCCESS:
+                gave_up = self.context.flags.get("gave_up")
+                if gave_up:
+                    return "gave_up", f"tree ended after giving up: {gave_up}"
+                return "success", "tree ended with SUCCESS"
+            if root_status == Status.FAILURE:
+                return "failure", "tree ended with FAILURE"
+            if self.time_limit is not None and time.time() - t0 > self.time_limit:
+                return "timeout", f"wall-time limit of {self.time_limit:.0f} s reached"
+            time.sleep(self.period)
+
     def _halt(self) -> None:
-        """Interrupt the tree (cancels running primitives) and stop the robot."""
+        """Halt every running node (``terminate(INVALID)``: cancels primitives) and stop the robot.
+
+        ``BehaviourTree.interrupt`` only ends ``tick_tock`` loops; stopping the root is
+        what halts the nodes.
+        """
         active = self.context.skills.active
         try:
-            self.tree.interrupt()
+            if self.tree.root.status == Status.RUNNING:
+                self.tree.root.stop(Status.INVALID)
         finally:
             self.context.skills.stop()
             if active is not None:
                 active.wait(timeout=10.0)
 
+    def _log_last_frame(self) -> None:
+        """Log what is still unlogged against a final frame (the state after the last action)."""
+        if self.context.skills.active is None:
+            self.context.invalidate()
+            self.context.observation()  # on_frame logs the finished actions
+        self._after_tick()
+
     def _log_finished(self, _frame: object = None) -> None:
         """Log every finished, not yet logged action against the frame just captured."""
         records = self.context.skills.records
-        while self._logged < len(records) and records[self._logged].outcome is not None:
+        while self._logged < len(records) and records[self._logged].ended:
             record = records[self._logged]
             self._logged += 1
             self._log_action(record)
@@ -172,9 +227,14 @@ class TrialRunner:
         state = f"actions {counted:2d}  " + (f"{tip.name} [{tip.status.value}] {tip.feedback_message}" if tip else "-")
         self._print(f"tick {self.tree.count:5d}  {state}", key=state)
 
+    def _log_initial_frame(self) -> None:
+        assert self.log is not None
+        obs, seg, m = self.context.observation(), self.context.segmentation(), self.context.metrics()
+        cap = f"initial state  S={m.area_ratio:.2f} A={m.hull_area_ratio:.2f} E={m.elongation:.1f}"
+        self.log.step_image(-1, "initial", obs.rgb, seg, cap)
+        self.log.event("initial", metrics=_metrics_fields(m))
+
     def _log_action(self, record: ActionRecord) -> None:
-        for cb in self.on_action:
-            cb(record)
         if self.log is None:
             return
         fields: dict[str, Any] = record.to_dict()
@@ -182,11 +242,7 @@ class TrialRunner:
             obs = self.context.observation()  # the frame just captured after the action
             seg = self.context.segmentation()
             m = self.context.metrics()
-            fields["metrics_after"] = {
-                "S": m.area_ratio,
-                "A_CH": m.hull_area_ratio,
-                "E_CH": m.elongation,
-            }
+            fields["metrics_after"] = _metrics_fields(m)
             if self.log.images:
                 outcome = record.outcome.status.value if record.outcome else "?"
                 cap = (

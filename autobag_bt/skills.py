@@ -28,10 +28,12 @@ class ActionRecord:
         index: Position in the trial's action sequence (0-based, all actions).
         primitive: The command.
         node: Name of the tree node that asked for it.
-        counted: Whether it counts toward the action budget.
+        counted: Whether it counts as one of the paper's actions: Recenter does not, nor
+            does a primitive refused by the workspace check (the robot never moved).
         started: Wall time it was started (s since the epoch).
         finished: Wall time it ended, or ``None`` while running.
         outcome: How it ended, or ``None`` while running.
+        ended: Set last, after every listener has seen the outcome.
     """
 
     index: int
@@ -41,6 +43,7 @@ class ActionRecord:
     started: float
     finished: float | None = None
     outcome: Outcome | None = None
+    ended: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form for run logs."""
@@ -74,13 +77,18 @@ class SkillHandle:
 
     @property
     def done(self) -> bool:
-        """Whether it has ended (completed, failed, refused or cancelled)."""
-        return self.record.outcome is not None
+        """Whether it has ended (completed, failed, refused or cancelled) and every listener has run."""
+        return self._ended.is_set()
 
     @property
     def outcome(self) -> Outcome | None:
-        """How it ended, if it has."""
-        return self.record.outcome
+        """How it ended, once :attr:`done`."""
+        return self.record.outcome if self._ended.is_set() else None
+
+    @property
+    def cancelled(self) -> bool:
+        """Whether a cancel was asked for."""
+        return self._token.cancelled
 
     def cancel(self) -> None:
         """Ask the backend to stop this primitive."""
@@ -102,12 +110,22 @@ class SkillRunner:
             unit tests, benchmarks).
         home_on_planning_error: Send the robot home after a planning error, as in the
             paper's protocol.
+        cancel_wait: Seconds :meth:`start` waits for a cancelled primitive to wind down
+            before the next one may start.
     """
 
-    def __init__(self, backend: Backend, *, threaded: bool = True, home_on_planning_error: bool = True) -> None:
+    def __init__(
+        self,
+        backend: Backend,
+        *,
+        threaded: bool = True,
+        home_on_planning_error: bool = True,
+        cancel_wait: float = 30.0,
+    ) -> None:
         self.backend = backend
         self.threaded = threaded
         self.home_on_planning_error = home_on_planning_error
+        self.cancel_wait = cancel_wait
         self.records: list[ActionRecord] = []
         self.on_start: list[Listener] = []
         self.on_end: list[Listener] = []
@@ -128,8 +146,13 @@ class SkillRunner:
             Its handle; already done if the primitive was refused.
 
         Raises:
-            RuntimeError: If another primitive is still running.
+            RuntimeError: If another primitive is still running (after waiting up to
+                ``cancel_wait`` for one that was cancelled: a halted action's arm may take
+                a moment to stop).
         """
+        previous = self._active
+        if previous is not None and not previous.done and previous.cancelled:
+            previous.wait(self.cancel_wait)
         with self._lock:
             if self._active is not None and not self._active.done:
                 raise RuntimeError(
@@ -180,12 +203,16 @@ class SkillRunner:
         self._finish(handle, outcome)
 
     def _finish(self, handle: SkillHandle, outcome: Outcome) -> None:
-        handle.record.finished = time.time()
-        handle.record.outcome = outcome
+        record = handle.record
+        record.finished = time.time()
+        record.outcome = outcome
+        if outcome.status is OutcomeStatus.REFUSED:
+            record.counted = False
         try:
             for cb in self.on_end:
-                cb(handle.record)
+                cb(record)
         finally:
+            record.ended = True
             handle._ended.set()
 
     @property

@@ -74,18 +74,24 @@ class GripParams:
     """How grasps hold.
 
     Attributes:
-        layer_hold_force: Pull (N) one grasped layer takes before it slips out of the jaws.
+        layer_hold_force: Pull (N) a single grasped layer takes before it slips out of the jaws
+            (pad-on-film friction on both faces).
+        extra_layer_share: With two or more layers in the jaws each is held by film-on-film
+            friction on one face: its hold is this fraction of a single layer's. This is how
+            Pin-Pull's stretch sheds an accidentally grasped layer.
         slip_time: Time constant (s) of the pull average the slip test uses: jaws slip under
             a sustained pull, not under a one-step impulse of the solver.
         max_ties: Most vertices one grasp ties (the pool size bounds it too).
-        jaw_depth: Length (m) of the jaw faces, from the fingertips, that holds film.
+        jaw_depth: Height (m) above the fingertips from which film ends up between the jaws: the
+            fingers (4.4 cm) plus the palm sweeping loose film down as the gripper descends.
 
     """
 
-    layer_hold_force: float = 2.0
+    layer_hold_force: float = 8.0
+    extra_layer_share: float = 0.2
     slip_time: float = 0.05
     max_ties: int = 16
-    jaw_depth: float = 0.03
+    jaw_depth: float = 0.06
 
 
 @dataclass
@@ -364,7 +370,8 @@ class Gripper:
         vec = self.tie_vectors()
         per_layer = np.linalg.norm(np.stack([vec[g.layers == k].sum(axis=0) for k in range(g.n_layers)]), axis=1)
         g.pull += (per_layer - g.pull) * min(1.0, dt / self.params.slip_time)
-        slipped = [int(k) for k in np.flatnonzero(g.pull > self.params.layer_hold_force)][::-1]
+        hold = self.params.layer_hold_force * (1.0 if g.n_layers == 1 else self.params.extra_layer_share)
+        slipped = [int(k) for k in np.flatnonzero(g.pull > hold)][::-1]
         for k in slipped:
             self.release_layer(k)
         return slipped
@@ -430,7 +437,7 @@ class FloatingArms:
     reach: tuple[float, float] = (0.70, 0.50)
     max_height: float = 0.75
     min_tcp_gap: float = 0.03
-    min_wrist_gap: float = 0.09
+    min_wrist_gap: float = 0.06
 
     def check(self, poses: dict[str, tuple[np.ndarray, np.ndarray]]) -> str | None:  # noqa: D102
         wrists = {}

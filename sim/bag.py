@@ -89,7 +89,7 @@ class BagSpec:
     poisson: float = 0.3
     thickness: float = 5e-5
     damping: float = 2e-4
-    yield_strain: tuple[float, float] = (0.0, 0.0)
+    yield_strain: tuple[float, float] = (0.0, 1e-3)
     radius: float = 0.002
     friction: float = 0.6
     spacing: float = 0.028

@@ -27,11 +27,14 @@ from autobag_bt.primitives import (
     Shake,
 )
 from sim.backend import MujocoBackend, pixel_of
+from sim.metrics import bag_mask
 
 
 def handle_centre(b: MujocoBackend, i: int) -> np.ndarray:
-    """Table (x, y) of handle ``i``'s centre (0: the handle over the rest shape's -x side)."""
-    return b.positions()[b.scene.mesh.handles[i]][:, :2].mean(axis=0)
+    """Table (x, y) of the film nearest handle ``i``'s centre (0: over the rest shape's -x side)."""
+    h = b.positions()[b.scene.mesh.handles[i]][:, :2]
+    c = h.mean(axis=0)
+    return h[int(np.argmin(np.linalg.norm(h - c, axis=1)))]
 
 
 def bottom_centre(b: MujocoBackend) -> np.ndarray:
@@ -53,15 +56,18 @@ def opening_axes(b: MujocoBackend) -> tuple[np.ndarray, np.ndarray, float]:
     return c, minor, math.atan2(minor[1], minor[0])
 
 
-def bag_ends(b: MujocoBackend, inset: float = 0.04) -> tuple[np.ndarray, np.ndarray]:
-    """Left and right ends of the bag along its long axis, ``inset`` inside (Flip's grasp points)."""
-    x = b.positions()[:, :2]
-    c = x.mean(axis=0)
-    _, vecs = np.linalg.eigh(np.cov((x - c).T))
-    axis = vecs[:, 1] if vecs[0, 1] >= 0 else -vecs[:, 1]
-    s = (x - c) @ axis
-    lo, hi = c + axis * (s.min() + inset), c + axis * (s.max() - inset)
-    return (lo, hi) if lo[0] <= hi[0] else (hi, lo)
+def bag_ends(b: MujocoBackend, inset: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
+    """Flip's grasp points (Appendix): the left and right ends of the bag along the image row
+    through its centre, ``inset`` metres inside."""
+    w, h = b.resolution
+    mask = bag_mask(b.positions(), b.scene.mesh, w, h)
+    rows, cols = np.nonzero(mask)
+    r = int(round(rows.mean()))
+    on = np.flatnonzero(mask[r])
+    k = inset / b.camera.metres_per_pixel()
+    left = b.camera.pixel_to_table((on.min() + k, r))
+    right = b.camera.pixel_to_table((on.max() - k, r))
+    return np.asarray(left), np.asarray(right)
 
 
 def demo_primitive(b: MujocoBackend, kind: str, **fields: object) -> Primitive:
@@ -113,3 +119,36 @@ def demo_primitive(b: MujocoBackend, kind: str, **fields: object) -> Primitive:
     if kind == "Lift":
         return Lift(**fields)
     raise ValueError(f"unknown primitive kind {kind!r}")
+
+
+def hold_handles(b: MujocoBackend) -> dict[str, int]:
+    """Grasp each handle near its top with the gripper on its side, wherever the handles are.
+
+    A setup helper (the paper's Pin-Pull grasps at table height, which misses handles that
+    stand up): it lets a test hold a standing bag by its handles.
+
+    Returns:
+        Tied vertices per gripper.
+
+    Raises:
+        sim.skills.MissedGraspError: If a gripper closes on nothing.
+
+    """
+    from sim.arms import tool_frame
+    from sim.skills import SkillContext
+
+    ctx = SkillContext(scene=b.scene, ctl=b.ctl, grippers=b.grippers, camera=b.camera)
+    b.ctl.begin(None)
+    hs = sorted((b.positions()[h] for h in b.scene.mesh.handles), key=lambda p: p[:, 0].mean())
+    tied = {}
+    for arm, h in zip(("left", "right"), hs, strict=True):
+        top = h[int(np.argmax(h[:, 2]))]
+        target = np.array([top[0], top[1], max(0.003, top[2] - 0.03)])
+        ctx.approach({arm: (target, tool_frame(0.0))})
+        g = b.grippers[arm].close()
+        if g is None:
+            from sim.skills import MissedGraspError
+
+            raise MissedGraspError(f"the {arm} gripper found no handle at {np.round(target, 3).tolist()}")
+        tied[arm] = len(g.vertices)
+    return tied

@@ -109,17 +109,21 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator) -
     sc.set_positions(_place(rest, _rz(yaw) @ _rz(math.pi / 2) @ _rx(face), offset, r))
     _run(backend, 1.0, _press(0.012, 0.6))
     if tier == 3:
-        centre_noise = rng.normal(0, 1, size=(4, 3))
+        # Picked up by a random spot and dropped: the bag lands crumpled.
+        x0 = sc.positions
+        spot = x0[int(rng.integers(len(x0)))]
+        patch = np.linalg.norm(x0 - spot, axis=1) < 0.05
+        lift_to = np.array([spot[0] * 0.5, spot[1] * 0.5, float(rng.uniform(0.35, 0.5))])
+        clock = {"t": 0.0}
 
-        def crumple(x: np.ndarray, v: np.ndarray) -> np.ndarray:
-            c = x.mean(axis=0)
-            rel = x - c
+        def hold(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+            clock["t"] += sc.model.opt.timestep
+            t = clock["t"]
+            s = min(1.0, t / 0.8)
+            target = spot + (lift_to - spot) * (s * s * (3 - 2 * s))
             f = np.zeros_like(x)
-            f[:, :2] = -rel[:, :2] * 0.01
-            # a smooth random field: a few random modes over the bag
-            waves = np.sin(rel @ centre_noise[:3].T * 20 + centre_noise[3])
-            f += 0.001 * waves @ centre_noise[:3] / 3
-            return f - 0.0005 * v
+            f[patch] = 1.0 * (target - x[patch]) - 0.02 * v[patch]
+            return f
 
-        _run(backend, 1.2, crumple)
+        _run(backend, 1.2, hold)
     _run(backend, 0.8)

@@ -70,13 +70,34 @@ def inside_bag(points: np.ndarray, x: np.ndarray, mesh: BagMesh) -> np.ndarray:
     return np.abs(winding_number(points, closed_surface(x, mesh))) > 0.5
 
 
-def self_intersections(x: np.ndarray, mesh: BagMesh, edges: np.ndarray | None = None) -> int:
+def self_intersections(
+    x: np.ndarray,
+    mesh: BagMesh,
+    edges: np.ndarray | None = None,
+    body_only: bool = False,
+    region: np.ndarray | None = None,
+) -> int:
     """Number of (edge, triangle) pairs of the shell that cross, adjacent pairs excluded.
 
     A shell that does not pass through itself has none; every layer crossing makes some.
+
+    Args:
+        x: ``(N, 3)`` vertex positions.
+        mesh: The shell.
+        edges: Its edges (computed when omitted).
+        body_only: Only the bag's body (tube and bottom: the layers that hold the contents),
+            leaving out the handles, whose sealed tops fold tightly onto themselves.
+        region: Optional ``(N,)`` bool vertex mask: only triangles and edges within it count.
+
     """
-    el = mesh.elements
+    el = mesh.elements[mesh.body] if body_only else mesh.elements
     e = mesh.edges() if edges is None else edges
+    keep = np.zeros(mesh.nvert, dtype=bool)
+    keep[el.ravel()] = True
+    if region is not None:
+        keep &= region
+        el = el[keep[el].all(axis=1)]
+    e = e[keep[e[:, 0]] & keep[e[:, 1]]]
     p0, p1 = x[e[:, 0]], x[e[:, 1]]
     v0, v1, v2 = x[el[:, 0]], x[el[:, 1]], x[el[:, 2]]
     # Prune by bounding boxes.

@@ -42,6 +42,7 @@ from autobag_bt.primitives import (
     Rotate,
     Shake,
 )
+from sim import metrics
 from sim.arms import HOME, OBJECT_GRASP_DEPTH, Gripper, rotation, tool_frame
 from sim.control import Controller, GraspLostError, PlanningError, Pose
 from sim.scene import OBJECT_HEIGHT, WRIST_OFFSET, Scene
@@ -54,6 +55,10 @@ CARRY_SPEED = 0.4
 """Speed (m/s) of moves holding the bag."""
 SETTLE = 0.6
 """Pause (s) after letting go, so the bag comes to rest before the next frame."""
+SWING_LENGTH = 0.5
+"""Horizontal length (m) of Shake's closing swing."""
+SWING_SPEED = 0.7
+"""Speed (m/s) of Shake's closing swing."""
 PIN_FORCE = 5.0
 """Normal force (N) a pinning finger presses the film onto the table with."""
 PIN_RADIUS = 0.025
@@ -62,7 +67,7 @@ DILATE_SPEED = 0.05
 """Speed (m/s) of each Dilate finger."""
 TORQUE_FILTER = 0.05
 """Time constant (s) of the wrist torque low-pass filter."""
-DILATE_DEPTH = 0.03
+DILATE_DEPTH = 0.08
 """How far (m) below the local rim Dilate's fingers go."""
 PULL_SPEED = 0.10
 """Speed (m/s) of Pin-Pull's pull."""
@@ -183,7 +188,9 @@ class SkillContext:
         backs = {}
         for a in arms:
             g = self.grippers[a]
-            backs[a] = (g.pos + g.rot[:, 2] * 0.06 + np.array([0, 0, 0.02]), g.rot)
+            tool = g.rot[:, 2]
+            away = tool if tool[2] > 0.1 else np.array([0.0, 0.0, 1.0])  # back off, never into the table
+            backs[a] = (g.pos + away * 0.06 + np.array([0, 0, 0.02]), g.rot)
         self.ctl.move(backs, speed=0.5)
         if settle > 0:
             self.ctl.wait(settle)
@@ -258,11 +265,19 @@ def shake(ctx: SkillContext, p: Shake) -> None:
         return {arm: (wrist - r[:, 2] * WRIST_OFFSET, r)}
 
     ctx.ctl.follow(path, duration)
-    # The swing: sweep towards the table centre while coming down, laying the bag out.
-    to_centre = -np.array(xy) / max(np.linalg.norm(xy), 1e-6) if np.linalg.norm(xy) > 0.05 else np.array([1.0, 0])
-    end = np.array([*(g.pos[:2] + 0.25 * to_centre), 0.05])
-    end[:2] = np.clip(end[:2], [-0.4, -0.3], [0.4, 0.3])
-    ctx.ctl.move({arm: (end, r0)}, speed=0.6)
+    # The swing: come down while sweeping across the table, then draw the gripper along
+    # the table top, so that the bag trails behind it and is laid out flat.
+    start = g.pos[:2]
+    heading = -start / np.linalg.norm(start) if np.linalg.norm(start) > 0.05 else np.array([1.0, 0.0])
+    start = start - 0.5 * SWING_LENGTH * heading  # wind up away from the centre
+    start = np.clip(start, [-0.42, -0.32], [0.42, 0.32])
+    ctx.ctl.move({arm: (np.array([*start, p.lift_height]), r0)}, speed=CARRY_SPEED)
+    low = np.array([*(start + 0.3 * SWING_LENGTH * heading), 0.08])
+    end = np.array([*(start + SWING_LENGTH * heading), 0.03])
+    low[:2] = np.clip(low[:2], [-0.42, -0.32], [0.42, 0.32])
+    end[:2] = np.clip(end[:2], [-0.42, -0.32], [0.42, 0.32])
+    ctx.ctl.move({arm: (low, r0)}, speed=SWING_SPEED)
+    ctx.ctl.move({arm: (end, r0)}, speed=0.3)
     ctx.data["shake_s"] = duration
     ctx.release((arm,))
 
@@ -320,10 +335,12 @@ def flip(ctx: SkillContext, p: Flip) -> None:
 
     ctx.ctl.check({a: (pos, rotation(axis, p.rotation) @ r) for a, (pos, r) in starts.items()})
     ctx.ctl.follow(path, duration)
-    ctx.ctl.move(
-        {a: (np.array([g.pos[0], g.pos[1], 0.04]), g.rot) for a, g in (("left", gl), ("right", gr))},
-        speed=CARRY_SPEED,
-    )
+    # Place: down until the fingertips are near the table, keeping the (now lower) wrists clear.
+    place = {}
+    for a, g in (("left", gl), ("right", gr)):
+        z = max(0.04, 0.02 - g.rot[2, 2] * WRIST_OFFSET)
+        place[a] = (np.array([g.pos[0], g.pos[1], z]), g.rot)
+    ctx.ctl.move(place, speed=CARRY_SPEED)
     ctx.release(("left", "right"))
 
 
@@ -389,14 +406,18 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
                 stopped[a] = "distance"
         ctx.ctl.step()
     ctx.ctl.wait(0.2)
+    x = ctx.scene.positions
+    ctx.data["rim_hull_spread_px"] = round(metrics.rim_hull_px(x, ctx.scene.mesh, ctx.camera.width, ctx.camera.height), 1)
     for a in ("left", "right"):
         ctx.data[f"{a}_moved_m"] = round(moved[a], 4)
         ctx.data[f"{a}_stopped_on"] = stopped[a]
         ctx.data[f"{a}_peak_torque_nm"] = round(peak[a], 4)
+    # Withdraw straight up with the fingers still touching, so the walls slide off them
+    # instead of snapping back all at once.
+    ctx.ctl.move({a: (g.pos + np.array([0, 0, DILATE_DEPTH + 0.1]), g.rot) for a, g in ctx.grippers.items()}, speed=0.1)
     for g in ctx.grippers.values():
         g.set_finger_contacts(False)
         g.closed = False
-    ctx.ctl.move({a: (g.pos + np.array([0, 0, 0.15]), g.rot) for a, g in ctx.grippers.items()}, speed=0.4)
     ctx.ctl.wait(0.3)
 
 

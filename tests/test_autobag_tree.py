@@ -86,3 +86,52 @@ def test_recentring_interleaves_without_counting():
         if k == "Shake":
             # the bag was off centre after every shake: the next guarded action recentred first
             assert kinds[i + 1] == "Recenter"
+
+
+def test_the_fifteenth_action_may_still_open_the_bag():
+    # four Stage-1 rounds (Compress, Flip, Shake) = 12, then Compress (13), Flip up (14),
+    # Rotate (15) leaves the opening ready: the tree looks once more and inserts.
+    transitions = {
+        "Compress": "flat",
+        "Flip": ["sideways"] * 4 + ["upward"],
+        "Shake": "flat",
+        "Rotate": "ready",
+    }
+    tree, backend, ctx = run("flat", transitions)
+    kinds = backend.kinds()
+    assert kinds[:-4] == ["Compress", "Flip", "Shake"] * 4 + ["Compress", "Flip", "Rotate"]
+    assert kinds[-4:] == FINISH
+    assert "budget_exhausted" not in ctx.flags and "gave_up" not in ctx.flags
+
+
+def test_a_lost_opening_in_stage_2_falls_back_to_stage_1():
+    # Dilate destroys the rim ("flat": no rim, so Rotate has nothing to align); the tree
+    # starts over and Stage 1 (Compress + Flip) brings an opening back.
+    transitions = {"Rotate": "upward", "Dilate": ["flat", "ready"], "Compress": "flat", "Flip": "upward"}
+    tree, backend, _ = run("upward", transitions)
+    assert backend.kinds() == ["Rotate", "Dilate", "Compress", "Flip", "Rotate", "Dilate", *FINISH]
+    assert tree.root.status == Status.SUCCESS
+
+
+def test_stage_1_loop_with_threaded_skills():
+    transitions = {
+        "Shake": "flat",
+        "Compress": "flat",
+        "Flip": ["sideways", "upward"],
+        "Rotate": "upward",
+        "Dilate": "ready",
+    }
+    backend = ScriptedBackend(bag_states(), "crumpled", transitions=transitions)
+    ctx = make_context(backend, threaded=True)
+    tree = py_trees.trees.BehaviourTree(load_tree(str(TREE)))
+    tree.setup(context=ctx)
+    for _ in range(5000):
+        tree.tick()
+        if tree.root.status in (Status.SUCCESS, Status.FAILURE):
+            break
+        active = ctx.skills.active
+        if active is not None:
+            active.wait(1.0)
+    ctx.skills.close()
+    assert backend.kinds() == ["Shake", "Compress", "Flip", "Shake", "Compress", "Flip", "Rotate", "Dilate", *FINISH]
+    assert tree.root.status == Status.SUCCESS

@@ -5,6 +5,7 @@ from py_trees.common import Status
 
 from autobag_bt.decorators import ActionBudget, RecentreGuard
 from autobag_bt.leaves.actions import ShakeAction
+from tests import segmentations as S
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
 
@@ -65,7 +66,7 @@ def test_budget_stops_after_max_actions_and_flags_it():
     assert backend.kinds() == ["Shake"] * 3
     assert root.status == Status.FAILURE
     assert ctx.flags["budget_exhausted"] is True
-    assert root.decorated.status == Status.INVALID  # the child was halted
+    assert root.decorated.status != Status.RUNNING  # the child ended (its refused Shake failed it)
 
 
 def test_budget_refuses_an_action_starting_in_the_same_tick():
@@ -97,3 +98,41 @@ def test_recenter_is_not_counted():
     assert root.status == Status.SUCCESS
     assert root.spent == 2
     assert "budget_exhausted" not in ctx.flags
+
+
+def test_a_refused_primitive_does_not_spend_the_budget():
+    from autobag_bt.leaves.actions import FoldAction
+
+    edge = {"edge": S.flat_bag(centre=(225, 128), size=(50, 40)).labels}
+    backend = ScriptedBackend(edge, "edge")
+    root = budget(2, FoldAction())  # 28 cm outward from the right edge leaves the table: refused
+    tree, ctx = setup(root, backend)
+    tree.tick()
+    assert backend.executed == [] and root.spent == 0
+    assert ctx.skills.records[0].outcome.status.value == "refused" and not ctx.skills.records[0].counted
+
+
+def test_guard_does_not_recentre_for_an_action_the_budget_will_refuse():
+    backend = ScriptedBackend(bag_states(), "off_centre", transitions={"Recenter": "crumpled", "Shake": "off_centre"})
+    seq = py_trees.composites.Sequence(
+        name="two",
+        memory=True,
+        children=[RecentreGuard(name=f"guard {i}", child=ShakeAction(name=f"Shake {i}")) for i in range(2)],
+    )
+    root = budget(1, seq)
+    tree, _ = setup(root, backend)
+    tree.tick()
+    assert backend.kinds() == ["Recenter", "Shake"]  # no Recenter before the refused second Shake
+
+
+def test_halting_the_guard_cancels_its_recenter():
+    backend = ScriptedBackend(bag_states(), "off_centre", block=True)
+    guard = RecentreGuard(child=ShakeAction())
+    tree, ctx = setup(guard, backend, threaded=True)
+    tree.tick()
+    assert backend.started.wait(2.0) and guard.status == Status.RUNNING
+    guard.stop(Status.INVALID)
+    outcome = guard.recenter.wait(2.0)
+    ctx.skills.close()
+    assert outcome is not None and outcome.status.value == "cancelled"
+    assert backend.kinds() == ["Recenter"]

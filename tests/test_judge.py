@@ -63,3 +63,10 @@ def test_budget_spent_is_mode_a_and_counts_no_placed_objects():
     assert not v.open_bag and v.placed == 0 and v.contained == 0
     assert v.failure_mode is FailureMode.A
     assert v.to_dict()["failure_mode"] == "A"
+
+
+def test_bag_pushed_off_the_table_is_mode_b():
+    backend = TruthBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"}, contained=0)
+    backend.bag_in_workspace = lambda: False
+    v = judged_run(backend)
+    assert v.failure_mode is FailureMode.B and not v.success_n1

@@ -4,6 +4,8 @@ import _thread
 import json
 import threading
 
+import numpy as np
+
 from autobag_bt.loader import load_tree
 from autobag_bt.runlog import RunLog
 from autobag_bt.runner import TrialRunner
@@ -28,12 +30,18 @@ def test_run_writes_result_log_and_step_images(tmp_path):
     assert all(a["outcome"]["status"] == "done" for a in actions)
     assert all("A_CH" in a["metrics_after"] for a in actions)
     assert any(x["event"] == "tick" for x in lines) and lines[-1]["event"] == "end"
-    assert len(list((tmp_path / "steps").glob("*.png"))) == 6
+    steps = tmp_path / "steps"
+    assert (steps / "initial.png").exists() and (steps / "initial_labels.png").exists()
+    assert len([p for p in steps.glob("0*.png") if not p.stem.endswith("_labels")]) == 6
+    import cv2 as _cv2
+
+    labels = _cv2.imread(str(steps / "005_Lift_labels.png"), _cv2.IMREAD_UNCHANGED)
+    assert labels.dtype.name == "uint8" and set(np.unique(labels)) <= {0, 1, 2, 3}
     assert (tmp_path / "tree.dot").read_text().startswith("digraph")
     import cv2
 
     video = cv2.VideoCapture(str(tmp_path / "trial.mp4"))
-    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 6
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 7  # initial state + one per action
 
 
 def test_ctrl_c_halts_the_skill_stops_the_robot_and_keeps_the_log(tmp_path):
@@ -49,6 +57,9 @@ def test_ctrl_c_halts_the_skill_stops_the_robot_and_keeps_the_log(tmp_path):
     result = runner.run()
     assert result.status == "interrupted"
     assert backend.stopped >= 1
+    assert runner.tree.root.status.value == "INVALID"  # every node halted, not just the primitive
+    leaf = next(n for n in runner.tree.root.iterate() if n.name == "Align minor axis")
+    assert leaf.status.value == "INVALID"  # terminate(INVALID) ran; the primitive itself is asserted below
     record = ctx.skills.records[0]
     assert record.outcome is not None and record.outcome.status.value == "cancelled"
     assert ctx.skills.active is None
@@ -73,3 +84,45 @@ def test_status_lines_only_when_something_changes(tmp_path):
     states = [line.split("  ", 1)[1] for line in lines[:-1]]
     assert states and all(a != b for a, b in zip(states, states[1:], strict=False))  # one line per change
     assert len(lines) - 1 <= result.ticks
+
+
+class FailingObserve(ScriptedBackend):
+    """The camera dies after the first action."""
+
+    def observe(self, **kw):
+        if self.executed:
+            raise OSError("camera lost")
+        return super().observe(**kw)
+
+
+def test_an_error_still_writes_result_json_and_stops_the_robot(tmp_path):
+    import pytest
+
+    backend = FailingObserve(bag_states(), "upward", transitions=OPEN)
+    ctx = make_context(backend, threaded=True)
+    with pytest.raises(OSError, match="camera lost"):
+        TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
+    ctx.skills.close()
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert data["status"] == "error" and "camera lost" in data["message"]
+    assert backend.stopped >= 1
+    assert json.loads((tmp_path / "log.jsonl").read_text().splitlines()[-1])["event"] == "end"
+
+
+def test_time_limit_halts_the_run(tmp_path):
+    backend = ScriptedBackend(bag_states(), "upward", transitions=OPEN, block=True)
+    ctx = make_context(backend, threaded=True)
+    result = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, time_limit=0.3, out=None).run()
+    ctx.skills.close()
+    assert result.status == "timeout"
+    assert ctx.skills.records[0].outcome.status.value == "cancelled"
+
+
+def test_spent_budget_ends_as_gave_up_not_success(tmp_path):
+    backend = ScriptedBackend(
+        bag_states(), "flat", transitions={"Shake": "flat", "Compress": "flat", "Flip": "sideways"}
+    )
+    ctx = make_context(backend, threaded=False)
+    result = TrialRunner(load_tree(TREE), ctx, period=0.0, out=None).run()
+    assert result.status == "gave_up" and result.flags["budget_exhausted"] is True
+    assert result.actions == 15 + 3  # the budget's 15, then Pin-Pull, Pin-Pull, Lift

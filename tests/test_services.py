@@ -121,3 +121,27 @@ def test_every_primitive_serialises_with_its_kind():
         "frequency": 0.4,
         "lift_height": 0.45,
     }
+
+
+def test_a_new_primitive_waits_for_a_cancelled_one_to_wind_down():
+    import threading as th
+    import time as tm
+
+    class SlowStop(ScriptedBackend):
+        def execute(self, primitive, cancel):
+            self.executed.append(primitive)
+            while not cancel.cancelled:
+                tm.sleep(0.002)
+            tm.sleep(0.2)  # a real arm takes a moment to stop
+            return Outcome(OutcomeStatus.CANCELLED)
+
+    b = SlowStop(bag_states(), "flat")
+    runner = SkillRunner(b, threaded=True)
+    first = runner.start(Shake(point=(128.0, 128.0)), node="first")
+    th.Event().wait(0.05)
+    first.cancel()
+    second = runner.start(Shake(point=(128.0, 128.0)), node="second")  # no "still running" error
+    assert first.done and first.outcome.status is OutcomeStatus.CANCELLED
+    second.cancel()
+    runner.close()
+    assert len(b.executed) == 2

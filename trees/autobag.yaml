@@ -7,6 +7,8 @@
 #     A_CH >= A1 and E_CH <= E1 ? done : Shake
 #   ... all inside a budget of 15 actions (Recenter not counted); when it is spent the
 #   formal lift happens anyway (failure mode A). Then: insert, Pin-Pull both handles, lift.
+#   If Stage 2 cannot go on (the opening was lost, so no rim to act on), the opening
+#   starts over from the initial check, i.e. falls back to Stage 1, within the same budget.
 #
 # Every manipulation is wrapped in a RecentreGuard: if the bag drifted off centre, it
 # is recentred first (Recenter does not count toward the budget).
@@ -22,9 +24,11 @@ parameters:
   # Experiment Protocol: T = 15 actions before the formal lift; two spray bottles.
   T: 15
   objects: 2
-  # Loops are bounded by the budget; these bounds only stop a loop that makes no
-  # progress without acting (e.g. every command refused by the workspace check).
-  max_iterations: 50
+  # Loops that act are bounded by the budget; these bounds only end a loop that makes
+  # no progress without acting (no grasp point, every command refused by the workspace).
+  max_iterations: 15
+  # A planning error sends the robot home, which drops the handles: lift again.
+  lift_attempts: 2
 
 tree:
   type: Sequence
@@ -43,106 +47,115 @@ tree:
               name: Budget of T actions
               max_actions: $T
               child:
-                type: Sequence
-                name: Open the bag
-                memory: true
-                children:
-                  # Stage 1, skipped when the initial state already has an opening
-                  # (Fig. 4 footnote: do not ruin a good state with Compress + Flip).
-                  - type: Selector
-                    name: Upward opening
-                    memory: true
-                    children:
-                      - type: UpwardOpening
-                        name: Initial opening?
-                        min_hull_area: $A1
-                        max_elongation: $E1
-                      - type: Retry
-                        name: Stage 1 loop
-                        num_failures: $max_iterations
-                        child:
-                          type: Sequence
-                          name: Stage 1
-                          memory: true
-                          children:
-                            - type: Selector
-                              name: Expanded?
-                              memory: true
-                              children:
-                                - type: Inverter
-                                  name: Not small
-                                  child:
-                                    type: BagAreaBelow
-                                    name: Area below S1?
-                                    threshold: $S1
-                                # Shake, then start Stage 1 over (SuccessIsFailure loops the Retry).
-                                - type: SuccessIsFailure
-                                  name: Shake, then re-check
-                                  child:
-                                    type: RecentreGuard
-                                    name: Guard shake to expand
-                                    child: {type: Shake, name: Shake to expand}
-                            - type: RecentreGuard
-                              name: Guard compress
-                              child: {type: Compress, name: Compress bottom}
-                            - type: RecentreGuard
-                              name: Guard flip
-                              child: {type: Flip, name: Flip}
-                            - type: Selector
-                              name: Upward opening after flip
-                              memory: true
-                              children:
-                                - type: UpwardOpening
-                                  name: Opening up?
-                                  min_hull_area: $A1
-                                  max_elongation: $E1
-                                - type: SuccessIsFailure
-                                  name: Reset, then repeat
-                                  child:
-                                    type: RecentreGuard
-                                    name: Guard shake to reset
-                                    child: {type: Shake, name: Shake to reset}
-                  # Stage 2.
-                  - type: Retry
-                    name: Stage 2 loop
-                    num_failures: $max_iterations
-                    child:
-                      type: Selector
-                      name: Stage 2
+                type: Retry
+                name: Open, else start over
+                num_failures: $max_iterations
+                child:
+                  type: Sequence
+                  name: Open the bag
+                  memory: true
+                  children:
+                    # Stage 1, skipped when the initial state already has an opening
+                    # (Fig. 4 footnote: do not ruin a good state with Compress + Flip).
+                    - type: Selector
+                      name: Upward opening
                       memory: true
                       children:
-                        - type: OpeningReady
-                          name: Opening ready?
-                          min_hull_area: $A2
-                          max_elongation: $E2
-                        - type: SuccessIsFailure
-                          name: Enlarge, then re-check
+                        - type: UpwardOpening
+                          name: Initial opening?
+                          min_hull_area: $A1
+                          max_elongation: $E1
+                        - type: Retry
+                          name: Stage 1 loop
+                          num_failures: $max_iterations
                           child:
                             type: Sequence
-                            name: Enlarge opening
+                            name: Stage 1
                             memory: true
                             children:
+                              - type: Selector
+                                name: Expanded?
+                                memory: true
+                                children:
+                                  - type: Inverter
+                                    name: Not small
+                                    child:
+                                      type: BagAreaBelow
+                                      name: Area below S1?
+                                      threshold: $S1
+                                  # Shake, then start Stage 1 over (SuccessIsFailure loops the Retry).
+                                  - type: SuccessIsFailure
+                                    name: Shake, then re-check
+                                    child:
+                                      type: RecentreGuard
+                                      name: Guard shake to expand
+                                      child: {type: Shake, name: Shake to expand}
                               - type: RecentreGuard
-                                name: Guard rotate
-                                child: {type: Rotate, name: Align minor axis, mode: align_minor_axis}
+                                name: Guard compress
+                                child: {type: Compress, name: Compress bottom}
                               - type: RecentreGuard
-                                name: Guard dilate
-                                child: {type: Dilate, name: Dilate}
+                                name: Guard flip
+                                child: {type: Flip, name: Flip}
+                              - type: Selector
+                                name: Upward opening after flip
+                                memory: true
+                                children:
+                                  - type: UpwardOpening
+                                    name: Opening up?
+                                    min_hull_area: $A1
+                                    max_elongation: $E1
+                                  - type: SuccessIsFailure
+                                    name: Reset, then repeat
+                                    child:
+                                      type: RecentreGuard
+                                      name: Guard shake to reset
+                                      child: {type: Shake, name: Shake to reset}
+                    # Stage 2.
+                    - type: Retry
+                      name: Stage 2 loop
+                      num_failures: $max_iterations
+                      child:
+                        type: Selector
+                        name: Stage 2
+                        memory: true
+                        children:
+                          - type: OpeningReady
+                            name: Opening ready?
+                            min_hull_area: $A2
+                            max_elongation: $E2
+                          - type: SuccessIsFailure
+                            name: Enlarge, then re-check
+                            child:
+                              type: Sequence
+                              name: Enlarge opening
+                              memory: true
+                              children:
+                                - type: RecentreGuard
+                                  name: Guard rotate
+                                  child: {type: Rotate, name: Align minor axis, mode: align_minor_axis}
+                                - type: RecentreGuard
+                                  name: Guard dilate
+                                  child: {type: Dilate, name: Dilate}
             - type: InsertObjects
               name: Insert objects
               count: $objects
         # Budget spent (failure mode A) or insertion failed: the formal lift still happens.
-        - type: Success
+        - type: GiveUp
           name: Go to lift
-    - type: Sequence
-      name: Lift the bag
-      memory: true
-      children:
-        - type: PinPull
-          name: Pin-Pull left handle
-          pull_arm: left
-        - type: PinPull
-          name: Pin-Pull right handle
-          pull_arm: right
-        - type: Lift
-          name: Lift
+          reason: bag not opened and filled within the action budget
+    - type: Retry
+      name: Lift, again after a dropped grasp
+      num_failures: $lift_attempts
+      child:
+        type: Sequence
+        name: Lift the bag
+        memory: true
+        children:
+          - type: PinPull
+            name: Pin-Pull left handle
+            pull_arm: left
+          - type: PinPull
+            name: Pin-Pull right handle
+            pull_arm: right
+          - type: Lift
+            name: Lift

@@ -14,6 +14,7 @@ import py_trees
 from py_trees.common import Status
 from py_trees.ports import PortInformation, PortsMixin
 
+from autobag_bt.backend import OutcomeStatus
 from autobag_bt.context import Context
 from autobag_bt.primitives import Primitive
 from autobag_bt.skills import SkillHandle
@@ -38,27 +39,35 @@ def context_from(node: py_trees.behaviour.Behaviour, kwargs: dict[str, Any]) -> 
     return ctx
 
 
-class ContextLeaf(PortsMixin, py_trees.behaviour.Behaviour):
-    """A leaf that uses the context. Subclasses declare ``INPUT_PORTS``."""
+class UsesContext(PortsMixin):
+    """Mixin of every node that reads the :class:`~autobag_bt.context.Context` (leaves, our decorators)."""
 
     OUTPUT_PORTS: ClassVar[dict[str, PortInformation]] = {}
-
-    def __init__(self, name: str = "", **kwargs: Any) -> None:
-        super().__init__(name=name or type(self).__name__, **kwargs)
-        self.context: Context | None = None
+    context: Context | None = None
 
     def setup(self, **kwargs: Any) -> None:
         """Take the context (``context=``) and make sure ports are set up."""
-        self.context = context_from(self, kwargs)
+        self.context = context_from(self, kwargs)  # type: ignore[arg-type]
         if self._blackboard_client is None:
             self.setup_ports()
 
     @property
     def ctx(self) -> Context:
-        """The context (after setup)."""
+        """The context (after setup).
+
+        Raises:
+            ContextError: If ticked before ``setup(context=...)``.
+        """
         if self.context is None:
             raise ContextError(f"'{self.name}' was ticked before setup(context=...)")
         return self.context
+
+
+class ContextLeaf(UsesContext, py_trees.behaviour.Behaviour):
+    """A leaf that uses the context. Subclasses declare ``INPUT_PORTS``."""
+
+    def __init__(self, name: str = "", **kwargs: Any) -> None:
+        super().__init__(name=name or type(self).__name__, **kwargs)
 
 
 class Condition(ContextLeaf):
@@ -110,6 +119,10 @@ class PrimitiveAction(ContextLeaf):
         for b in budgets:
             b.spend(primitive)
         self.handle = self.ctx.skills.start(primitive, node=self.name)
+        outcome = self.handle.outcome
+        if outcome is not None and outcome.status is OutcomeStatus.REFUSED:  # the robot never moved
+            for b in budgets:
+                b.refund(primitive)
 
     def update(self) -> Status:
         """Poll the primitive."""
@@ -120,6 +133,7 @@ class PrimitiveAction(ContextLeaf):
             self.feedback_message = f"{self.handle.record.primitive.kind} running"
             return Status.RUNNING
         self.feedback_message = f"{outcome.status.value}{': ' + outcome.message if outcome.message else ''}"
+        self.ctx.action_ended()
         return Status.SUCCESS if outcome.ok else Status.FAILURE
 
     def terminate(self, new_status: Status) -> None:

@@ -93,3 +93,19 @@ class BagOffCentre(Condition):
         if off is None:
             return True, "no bag in view"
         return off > limit, f"bag centre {off * 100:.1f} cm from centre (limit {limit * 100:.1f} cm)"
+
+
+@register_node(NodeKind.LEAF)
+class GiveUp(Condition):
+    """Record that the tree gave up (``flags["gave_up"] = reason``) and succeed, so the formal lift can follow.
+
+    The run's status is then ``gave_up`` rather than ``success``, and the exit code 1.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "reason": ParamInfo(str, default_value="bag not opened within the action budget", description="Why."),
+    }
+
+    def check(self) -> tuple[bool, str]:  # noqa: D102
+        self.ctx.flags["gave_up"] = self.get_input("reason")
+        return True, f"gave up: {self.get_input('reason')}"

@@ -1,0 +1,120 @@
+"""Physical behaviour of the primitives (the issue's list), on short horizons.
+
+Each test builds the situation the paper describes from a seeded reset, runs the
+primitive through :meth:`MujocoBackend.execute` and asserts on the bag's geometry.
+"""
+
+import numpy as np
+import pytest
+
+from autobag_bt.backend import OutcomeStatus
+from autobag_bt.metrics import compute_metrics
+from autobag_bt.perception import Segmentation, SegClass
+from autobag_bt.primitives import Arm
+from sim.demo import demo_primitive, hold_handles, opening_axes
+from sim.metrics import self_intersections
+from tests.sim.conftest import run
+
+pytestmark = pytest.mark.sim
+
+
+def _angle(a, b):
+    return float(np.degrees(np.arccos(np.clip(np.dot(a, b), -1.0, 1.0))))
+
+
+def test_shake_expands_a_compressed_bag_on_most_seeds(backend):
+    gains = []
+    for seed in (0, 1, 2):
+        backend.reset(seed=seed, tier=2)
+        out = run(backend, demo_primitive(backend, "Compress", repetitions=1))
+        assert out.status is OutcomeStatus.DONE, out.message
+        before = backend.bag_state()["bag_area_px"]
+        out = run(backend, demo_primitive(backend, "Shake", repetitions=1))
+        after = backend.bag_state()["bag_area_px"]
+        gains.append(after > before if out.status is OutcomeStatus.DONE else False)
+    assert sum(gains) >= 2, gains
+
+
+def test_flip_turns_the_opening_on_some_seeds(backend):
+    turns = []
+    for seed in (0, 1, 2):
+        backend.reset(seed=seed, tier=2)
+        n0 = backend.bag_state()["opening_normal"]
+        out = run(backend, demo_primitive(backend, "Flip"))
+        n1 = backend.bag_state()["opening_normal"]
+        turns.append(_angle(n0, n1) if out.status is OutcomeStatus.DONE else 0.0)
+    assert max(turns) > 60.0, turns
+
+
+def _rim_hull_px(b):
+    """The paper's A_CH numerator: hull of the rim pixels the camera sees (ground-truth labels)."""
+    obs = b.observe(ground_truth=True)
+    return compute_metrics(Segmentation(labels=obs.labels, index=obs.index), b.calibration).hull_area_px
+
+
+def test_dilate_inside_an_opening_enlarges_its_hull(backend):
+    grew = []
+    for seed in (0, 1, 3):
+        backend.reset(seed=seed, tier=1)
+        before = _rim_hull_px(backend)
+        out = run(backend, demo_primitive(backend, "Dilate"))
+        assert out.status is OutcomeStatus.DONE, out.message
+        assert out.data["left_moved_m"] > 0.0 and out.data["right_moved_m"] > 0.0
+        grew.append(_rim_hull_px(backend) > before)
+    assert sum(grew) >= 2, grew
+
+
+def _hold_both_handles(b):
+    for arm in (Arm.LEFT, Arm.RIGHT):
+        out = run(b, demo_primitive(b, "PinPull", pull_arm=arm))
+        assert out.status is OutcomeStatus.DONE, out.message
+
+
+def test_lifting_both_handles_lifts_the_whole_bag(backend):
+    backend.reset(seed=0, tier=2)  # lying: the handles are on the table, where Pin-Pull grasps
+    _hold_both_handles(backend)
+    assert all(g.grasp is not None for g in backend.grippers.values())
+    out = run(backend, demo_primitive(backend, "Lift"))
+    assert out.status is OutcomeStatus.DONE, out.message
+    assert backend.bag_lifted()
+
+
+def test_object_dropped_into_an_open_bag_stays_in_when_lifted(backend):
+    backend.reset(seed=0, tier=1)
+    sc = backend.scene
+    # Held open: the rest shape is the bag opened as wide as it goes.
+    x = sc.rest.copy()
+    x[:, 2] += backend.spec.radius + 5e-4
+    sc.set_positions(x)
+    backend.ctl.wait(0.5)
+    c, _, _ = opening_axes(backend)
+    p = demo_primitive(backend, "InsertObjects")
+    p = type(p)(targets=(backend.camera.table_to_pixel(c),))
+    counts = {"max": 0, "steps": 0}
+    original = backend.ctl.step
+
+    def watched():
+        original()
+        counts["steps"] += 1
+        if counts["steps"] % 25 == 0:
+            now = self_intersections(sc.positions, sc.mesh, sc.edges, body_only=True, region=below_rim)
+            counts["max"] = max(counts["max"], now)
+
+    # The layers that hold the object: the body below the rim band (the rim itself may
+    # fold over for a moment, see docs/sim.md).
+    below_rim = sc.mesh.labels == SegClass.BAG
+    start = self_intersections(sc.positions, sc.mesh, sc.edges, body_only=True, region=below_rim)
+    backend.ctl.step = watched
+    try:
+        out = run(backend, p)
+    finally:
+        backend.ctl.step = original
+    assert out.status is OutcomeStatus.DONE, out.message
+    assert backend.objects_in_bag() == 1
+    # The bag's layers did not pass through each other while the object fell in.
+    assert counts["max"] <= start, (start, counts["max"])
+    hold_handles(backend)  # the handles of a standing bag stand up: grasp them where they are
+    out = run(backend, demo_primitive(backend, "Lift"))
+    assert out.status is OutcomeStatus.DONE, out.message
+    assert backend.bag_lifted()
+    assert backend.objects_in_bag() == 1
