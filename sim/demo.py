@@ -57,8 +57,10 @@ def opening_axes(b: MujocoBackend) -> tuple[np.ndarray, np.ndarray, float]:
 
 
 def bag_ends(b: MujocoBackend, inset: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
-    """Flip's grasp points (Appendix): the left and right ends of the bag along the image row
-    through its centre, ``inset`` metres inside."""
+    """Flip's grasp points (Appendix): the bag's ends on the image row through its centre.
+
+    Each end is ``inset`` metres inside the bag's outline.
+    """
     w, h = b.resolution
     mask = bag_mask(b.positions(), b.scene.mesh, w, h)
     rows, cols = np.nonzero(mask)
@@ -96,7 +98,14 @@ def demo_primitive(b: MujocoBackend, kind: str, **fields: object) -> Primitive:
     if kind == "Shake":
         return Shake(point=px(handle_centre(b, 0)), **fields)
     if kind == "Fold":
-        return Fold(point=px(handle_centre(b, 1)), **fields)
+        # Between the centre and an end, where the outward motion stays over the table.
+        c = bag_centre(b)
+        for end in bag_ends(b):
+            p = c + 0.4 * (end - c)
+            cand = Fold(point=px(p), **fields)
+            if b.workspace.check(cand, b.camera) is None:
+                return cand
+        return cand
     if kind == "Compress":
         return Compress(point=px(bottom_centre(b)), **fields)
     if kind == "Flip":

@@ -406,8 +406,8 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
                 stopped[a] = "distance"
         ctx.ctl.step()
     ctx.ctl.wait(0.2)
-    x = ctx.scene.positions
-    ctx.data["rim_hull_spread_px"] = round(metrics.rim_hull_px(x, ctx.scene.mesh, ctx.camera.width, ctx.camera.height), 1)
+    hull = metrics.rim_hull_px(ctx.scene.positions, ctx.scene.mesh, ctx.camera.width, ctx.camera.height)
+    ctx.data["rim_hull_spread_px"] = round(hull, 1)
     for a in ("left", "right"):
         ctx.data[f"{a}_moved_m"] = round(moved[a], 4)
         ctx.data[f"{a}_stopped_on"] = stopped[a]
