@@ -22,7 +22,7 @@ import numpy as np
 
 from autobag_bt.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
 from autobag_bt.camera import CameraModel
-from autobag_bt.primitives import InsertObjects, Lift, Primitive
+from autobag_bt.primitives import Lift, Primitive
 from autobag_bt.workspace import Workspace
 from sim import metrics
 from sim.air import AirModel, AirParams, FrictionParams, TableFriction
@@ -37,11 +37,9 @@ SELF_COLLISION_POLICIES = ("auto", "always", "never")
 """``auto``: self-collision only in :data:`sim.skills.SELF_COLLISION_PHASES`."""
 TIERS = (1, 2, 3)
 """The paper's initial-state tiers (Experiments, Protocol)."""
-INSERT_TIMESTEP = 2e-3
-"""Physics step (s) while objects fall into and are lifted in the bag (notes: 5 ms lets them through)."""
 CONTACT_TIMESTEP = 5e-3
 """Physics step (s) of primitives whose fingers push or press the film."""
-CONTACT_PHASES = frozenset({"Dilate", "PinPull"})
+CONTACT_PHASES = frozenset({"Dilate"})
 _SELFCOLLIDE_ON = 4  # mjFLEXSELF_AUTO
 
 
@@ -70,7 +68,10 @@ class MujocoBackend:
         bag: Bag name (``train1`` .. ``train4``, ``test``) or a :class:`~sim.bag.BagSpec`.
         seed: Default seed of :meth:`reset` (None: 0).
         resolution: Perception frame ``(width, height)`` or ``"WxH"``.
-        self_collision: ``auto`` (only where needed), ``always`` or ``never``.
+        self_collision: ``always`` (default), ``auto`` (only in the phases that need it) or
+            ``never``. With MuJoCo's passive flex contacts self-collision costs ~10-15 % of a
+            step, while switching it on after a phase without it finds the layers already
+            through each other and the penalty forces tear the film (a FAULT): see docs/sim.md.
         realtime: Pace the simulation to the wall clock.
         tier: Initial-state tier (1, 2, 3); None draws one from the seed.
         air: Air model parameters.
@@ -90,7 +91,7 @@ class MujocoBackend:
         bag: str | BagSpec = "train1",
         seed: int | None = None,
         resolution: tuple[int, int] | str = PERCEPTION_RESOLUTION,
-        self_collision: str = "auto",
+        self_collision: str = "always",
         realtime: bool | str = False,
         tier: int | str | None = None,
         air: AirParams | None = None,
@@ -240,6 +241,7 @@ class MujocoBackend:
         self.ctl.begin(cancel)
         wall0 = time.perf_counter()
         status, message = OutcomeStatus.DONE, ""
+        self.monitor.rebase()
         try:
             skill_for(primitive)(ctx, primitive)
             ctx.home(tuple(a for a, g in self.grippers.items() if g.grasp is None and g.held_object is None))
@@ -358,10 +360,8 @@ class MujocoBackend:
         m = self.scene.model
         on = self.self_collision == "always" or (self.self_collision == "auto" and phase in SELF_COLLISION_PHASES)
         m.flex_selfcollide[self.scene.flex] = _SELFCOLLIDE_ON if on else 0
-        objects_in_play = phase == InsertObjects.kind or (phase == Lift.kind and self.objects_in_bag() > 0)
-        if objects_in_play:
-            m.opt.timestep = INSERT_TIMESTEP
-        elif phase in CONTACT_PHASES:
+        # InsertObjects refines the step itself around each drop (sim.skills.DROP_TIMESTEP).
+        if phase == Lift.kind and self.objects_in_bag() > 0 or phase in CONTACT_PHASES:
             m.opt.timestep = CONTACT_TIMESTEP
         else:
             m.opt.timestep = TIMESTEP

@@ -71,6 +71,8 @@ DILATE_DEPTH = 0.08
 """How far (m) below the local rim Dilate's fingers go."""
 PULL_SPEED = 0.10
 """Speed (m/s) of Pin-Pull's pull."""
+DROP_TIMESTEP = 2e-3
+"""Physics step (s) while a released object falls into the bag (notes: 5 ms lets it through the film)."""
 LIFT_SPEED = 0.3
 """Speed (m/s) of Lift."""
 SELF_COLLISION_PHASES = frozenset({"Compress", "Flip", "Dilate", "PinPull", "InsertObjects", "Lift", "settle"})
@@ -493,10 +495,17 @@ def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
         ctx.go(arm, np.array([ob[0], ob[1], carry]), speed=CARRY_SPEED)
         ctx.go(arm, np.array([txy[0], txy[1], carry]), speed=CARRY_SPEED)
         release_tcp = p.release_height + OBJECT_HEIGHT - OBJECT_GRASP_DEPTH
-        ctx.go(arm, np.array([txy[0], txy[1], release_tcp]), speed=0.3)
-        ctx.ctl.must_hold.discard(arm)
-        g.open()
-        ctx.ctl.wait(0.8)
+        # Into the opening and the drop: a fine step while the object meets the film (the
+        # stiff object-film contacts need it; 5 ms lets a dropped object through).
+        m = sc.model
+        coarse, m.opt.timestep = m.opt.timestep, DROP_TIMESTEP
+        try:
+            ctx.go(arm, np.array([txy[0], txy[1], release_tcp]), speed=0.3)
+            ctx.ctl.must_hold.discard(arm)
+            g.open()
+            ctx.ctl.wait(0.8)
+        finally:
+            m.opt.timestep = coarse
         ctx.go(arm, np.array([txy[0], txy[1], carry]), speed=0.5)
         placed.append(i)
     ctx.data["released"] = placed
