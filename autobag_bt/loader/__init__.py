@@ -48,7 +48,17 @@ def validate_file(path: str | os.PathLike[str], *, parameters: Mapping[str, Any]
     Returns:
         Every problem found, in file then line order; empty if the tree can be built.
 
+    A ``.xml`` file (BehaviorTree.CPP) is checked by building it with py_trees' parser,
+    which reports its first problem only.
     """
+    if str(path).lower().endswith(".xml"):
+        from autobag_bt.loader.xml import load_xml_tree
+
+        try:
+            load_xml_tree(path)
+        except TreeFileError as e:
+            return list(e.errors)
+        return []
     return check_file_set(path, parameters)[1]
 
 
@@ -106,5 +116,11 @@ def load_tree(
     Raises:
         TreeFileError: With every problem found; nothing has been built.
 
+    A ``.xml`` file is read as BehaviorTree.CPP XML by py_trees' own parser
+    (:mod:`autobag_bt.loader.xml`); ``parameters`` do not apply to it.
     """
+    if str(path).lower().endswith(".xml"):
+        from autobag_bt.loader.xml import load_xml_tree
+
+        return load_xml_tree(path)
     return build_tree(read_tree_spec(path, parameters=parameters))
