@@ -1,0 +1,118 @@
+"""Which of the paper's tiers a simulated bag state belongs to (Experiments, Protocol).
+
+The paper sorts initial states into three tiers by eye:
+
+* Tier 1: upward-facing, rim recognisable, small opening (needs enlarging).
+* Tier 2: expanded, slightly wrinkled, lying sideways (needs reorienting, then opening).
+* Tier 3: anything more complex, e.g. compressed with no visible handles.
+
+:func:`classify` makes that judgement from the simulator's ground truth: the opening's
+outward normal (rim polygon, :func:`sim.metrics.opening`), how much rim the overhead
+camera sees, the rim hull and bag area normalised like the metrics (A_CH, S). The
+thresholds are in :class:`TierCriteria`; :func:`sim.initial.initial_state` recipes are
+checked against them after every reset, so a trial asked for tier 2 really starts in one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from autobag_bt.backend import BagCalibration
+from autobag_bt.params import PAPER
+from autobag_bt.perception import SegClass
+
+
+@dataclass(frozen=True)
+class TierCriteria:
+    """Thresholds of the tier classifier.
+
+    Attributes:
+        upward_deg: The opening faces up if its normal is within this angle of +z.
+        sideways_deg: It faces sideways if its normal is within this angle of horizontal.
+        min_rim_pixels: Rim pixels the camera must see for the rim to be recognisable
+            (at the 160 x 120 perception frame).
+        max_tier1_hull: Tier 1's opening is small: A_CH below A2 (it needs Stage 2).
+        min_tier2_area: Tier 2 is expanded: S at least S1 (Stage 1 would not shake it).
+    """
+
+    upward_deg: float = 40.0
+    sideways_deg: float = 35.0
+    min_rim_pixels: int = 30
+    max_tier1_hull: float = PAPER.thresholds.A2
+    min_tier2_area: float = PAPER.thresholds.S1
+
+
+@dataclass(frozen=True)
+class TierReport:
+    """A classified state.
+
+    Attributes:
+        tier: 1, 2 or 3.
+        tilt_deg: Angle of the opening normal from +z (0 up, 90 sideways, 180 down).
+        rim_pixels: Rim pixels in the overhead labels.
+        handle_pixels: Handle pixels in the overhead labels.
+        hull_area_ratio: Ground-truth A_CH (rim hull over the calibration's).
+        area_ratio: Ground-truth S (bag area over the laid-flat area).
+        reason: Why this tier.
+    """
+
+    tier: int
+    tilt_deg: float
+    rim_pixels: int
+    handle_pixels: int
+    hull_area_ratio: float
+    area_ratio: float
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly form for result.json."""
+        return asdict(self)
+
+
+def classify(
+    state: dict[str, Any],
+    labels: np.ndarray,
+    calibration: BagCalibration,
+    criteria: TierCriteria | None = None,
+) -> TierReport:
+    """Classify a bag state into a tier.
+
+    Args:
+        state: :meth:`sim.backend.MujocoBackend.bag_state` (opening normal, rim hull and
+            bag area in pixels).
+        labels: Ground-truth overhead labels of the same moment.
+        calibration: The bag's normalisers.
+        criteria: Thresholds (defaults: :class:`TierCriteria`).
+
+    Returns:
+        The tier and the measurements behind it.
+    """
+    c = criteria or TierCriteria()
+    normal = np.asarray(state["opening_normal"], dtype=float)
+    nz = float(normal[2]) if np.linalg.norm(normal) > 0 else 0.0
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, nz))))
+    rim = int((labels == int(SegClass.RIM)).sum())
+    handles = int((labels == int(SegClass.HANDLE)).sum())
+    a_ch = float(state["rim_hull_px"]) / calibration.max_rim_hull_px
+    s = float(state["bag_area_px"]) / calibration.max_area_px
+    measured = {"tilt_deg": tilt, "rim_pixels": rim, "handle_pixels": handles, "hull_area_ratio": a_ch, "area_ratio": s}
+    if tilt <= c.upward_deg and rim >= c.min_rim_pixels and a_ch < c.max_tier1_hull:
+        return TierReport(1, reason=f"opening up ({tilt:.0f} deg), {rim} rim px, A_CH {a_ch:.2f} small", **measured)
+    if abs(tilt - 90.0) <= c.sideways_deg and s >= c.min_tier2_area:
+        return TierReport(2, reason=f"lying sideways ({tilt:.0f} deg), expanded (S {s:.2f})", **measured)
+    why = []
+    if tilt > c.upward_deg and abs(tilt - 90.0) > c.sideways_deg:
+        why.append(f"opening at {tilt:.0f} deg")
+    if s < c.min_tier2_area:
+        why.append(f"compressed (S {s:.2f})")
+    if rim < c.min_rim_pixels:
+        why.append(f"rim hardly visible ({rim} px)")
+    if handles == 0:
+        why.append("no visible handles")
+    if tilt <= c.upward_deg and a_ch >= c.max_tier1_hull:
+        why.append(f"already open (A_CH {a_ch:.2f})")
+    return TierReport(3, reason=", ".join(why) or "not tier 1 or 2", **measured)
