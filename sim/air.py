@@ -14,7 +14,8 @@ module adds two external force fields on the bag's vertices, written into
   bag's contacts are MuJoCo *passive* contacts (a penalty force outside the constraint
   solver, 2-3x faster with self-collision), which are frictionless; this puts the
   friction back: each vertex resting on the table is slowed tangentially, by at most
-  ``mu`` times its normal load (its weight, plus the press of a pinning finger).
+  ``mu`` times its normal load (its weight, the weight of an object resting on it, and
+  the press of a pinning finger).
 
 Forces are explicit; both fields limit themselves so that they can never reverse a
 vertex's velocity within one step.
@@ -159,26 +160,61 @@ class TableFriction:
         vertex_mass: Mass of one vertex (kg).
         half_extent: Half sizes ``(x, y)`` of the table top (m).
         params: Parameters.
+        floor: Height (m) of the floor below the table.
 
     """
 
     def __init__(
-        self, radius: float, vertex_mass: float, half_extent: tuple[float, float], params: FrictionParams | None = None
+        self,
+        radius: float,
+        vertex_mass: float,
+        half_extent: tuple[float, float],
+        params: FrictionParams | None = None,
+        floor: float = -0.75,
     ) -> None:
         self.params = params or FrictionParams()
         self.radius = radius
         self.vertex_mass = vertex_mass
         self.half = half_extent
+        self.floor = floor
         self.extra_normal: np.ndarray | None = None
         """Optional ``(N,)`` additional normal load (N) per vertex, e.g. from a pinning finger."""
+        self.load: np.ndarray | None = None
+        """``(N,)`` normal load (N) from objects resting on the film (see :meth:`object_loads`)."""
 
     def touching(self, x: np.ndarray) -> np.ndarray:
-        """``(N,)`` bool: vertices resting on the table top."""
-        return (
+        """``(N,)`` bool: vertices resting on the table top (or on the floor, if the bag fell off)."""
+        on_table = (
             (x[:, 2] < self.radius + self.params.band)
             & (np.abs(x[:, 0]) <= self.half[0])
             & (np.abs(x[:, 1]) <= self.half[1])
         )
+        return on_table | (x[:, 2] < self.floor + self.radius + self.params.band)
+
+    def object_loads(self, x: np.ndarray, centres: np.ndarray, axes: np.ndarray, length: float, mass: float) -> None:
+        """Set :attr:`load` from objects resting on the film: each one's weight over the vertices under it.
+
+        Args:
+            x: ``(N, 3)`` vertex positions.
+            centres: ``(K, 3)`` object centres.
+            axes: ``(K, 3)`` unit object axes.
+            length: Object length (m).
+            mass: Object mass (kg).
+
+        """
+        load = np.zeros(len(x))
+        low = x[:, 2] < self.radius + 0.015
+        for c, a in zip(centres, axes, strict=True):
+            if c[2] > length / 2 + 0.03:  # held or falling, not resting on the bottom
+                continue
+            rel = x[:, :2] - c[:2]
+            axis = a[:2]
+            s = np.clip(rel @ axis, -length / 2 * np.linalg.norm(axis), length / 2 * np.linalg.norm(axis))
+            d = np.linalg.norm(rel - np.outer(s, axis / max(np.linalg.norm(axis), 1e-9)), axis=1)
+            under = low & (d < 0.03)
+            if under.any():
+                load[under] += mass * 9.81 / under.sum()
+        self.load = load
 
     def forces(self, x: np.ndarray, v: np.ndarray, gravity: float = 9.81) -> np.ndarray:
         """Tangential friction forces on every vertex for this step."""
@@ -192,6 +228,8 @@ class TableFriction:
         normal = np.full(len(vt), self.vertex_mass * gravity)
         if self.extra_normal is not None:
             normal = normal + self.extra_normal[on]
+        if self.load is not None:
+            normal = normal + self.load[on]
         viscous = self.vertex_mass / p.relax_time * speed
         mag = np.minimum(viscous, p.mu * normal)
         f[on, :2] = -vt * (mag / np.maximum(speed, 1e-9))[:, None]

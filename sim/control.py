@@ -23,7 +23,7 @@ from autobag_bt.backend import CancelToken
 from sim.air import AirModel, TableFriction
 from sim.arms import ArmModel, Gripper, rotation
 from sim.monitor import PhysicsMonitor
-from sim.scene import Scene
+from sim.scene import OBJECT_HEIGHT, OBJECT_MASS, Scene
 
 Pose = tuple[np.ndarray, np.ndarray]
 """A TCP pose: position (3,) and rotation matrix (3, 3)."""
@@ -144,6 +144,8 @@ class Controller:
         for g in self.grippers.values():
             g.drive(m.opt.timestep)
         x, v = sc.positions, sc.velocities
+        ob = sc.object_body
+        self.friction.object_loads(x, d.xpos[ob], d.xmat[ob][:, [2, 5, 8]], OBJECT_HEIGHT, OBJECT_MASS)
         f = self.air.forces(x, v, m.opt.timestep) + self.friction.forces(x, v)
         if self.field is not None:
             f = f + self.field(x, v)

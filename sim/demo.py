@@ -122,9 +122,13 @@ def demo_primitive(b: MujocoBackend, kind: str, **fields: object) -> Primitive:
         pull, pin = (hs[0], hs[1]) if arm is Arm.LEFT else (hs[1], hs[0])
         return PinPull(pin=px(pin), pull=px(pull), pull_arm=arm, **fields)
     if kind == "InsertObjects":
+        # The paper divides the opening by the number of objects and aims at each part's centre.
         c, minor, _ = opening_axes(b)
         major = np.array([-minor[1], minor[0]])
-        return InsertObjects(targets=(px(c - 0.03 * major), px(c + 0.03 * major)), **fields)
+        rim = b.positions()[b.scene.mesh.rim_ring][:, :2]
+        # At most 1 cm off the centre: handles that fold over the opening block its ends.
+        off = min(0.01, 0.25 * float(np.ptp((rim - c) @ major)))
+        return InsertObjects(targets=(px(c - off * major), px(c + off * major)), **fields)
     if kind == "Lift":
         return Lift(**fields)
     raise ValueError(f"unknown primitive kind {kind!r}")

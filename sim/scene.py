@@ -149,11 +149,12 @@ def scene_xml(mesh: BagMesh, *, timestep: float = TIMESTEP) -> tuple[str, dict[s
     <body name="object_{i}" pos="{x} {y} {OBJECT_HEIGHT / 2 + 1e-4}">
       <freejoint name="object_{i}_free"/>
       <geom name="object_{i}_body" type="cylinder" size="{OBJECT_RADIUS} {OBJECT_HEIGHT / 2 - 0.01}" pos="0 0 -0.01"
-            mass="{OBJECT_MASS * 0.85}" rgba="0.20 0.55 0.85 1" contype="{_OBJECT}" conaffinity="{_TABLE | _BAG}"
-            friction="0.6 0.01 0.001" condim="3"/>
+            mass="{OBJECT_MASS * 0.85}" rgba="0.20 0.55 0.85 1" contype="{_OBJECT}"
+            conaffinity="{_TABLE | _BAG | _OBJECT}" friction="0.6 0.01 0.001" condim="3"/>
       <geom name="object_{i}_cap" type="cylinder" size="{OBJECT_RADIUS * 0.55} 0.01"
             pos="0 0 {OBJECT_HEIGHT / 2 - 0.01}"
-            mass="{OBJECT_MASS * 0.15}" rgba="0.95 0.95 0.95 1" contype="{_OBJECT}" conaffinity="{_TABLE | _BAG}"/>
+            mass="{OBJECT_MASS * 0.15}" rgba="0.95 0.95 0.95 1" contype="{_OBJECT}"
+            conaffinity="{_TABLE | _BAG | _OBJECT}"/>
     </body>""")
     eq = []
     for g in ("left", "right"):

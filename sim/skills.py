@@ -269,15 +269,16 @@ def shake(ctx: SkillContext, p: Shake) -> None:
     ctx.ctl.follow(path, duration)
     # The swing: come down while sweeping across the table, then draw the gripper along
     # the table top, so that the bag trails behind it and is laid out flat.
-    start = g.pos[:2]
-    heading = -start / np.linalg.norm(start) if np.linalg.norm(start) > 0.05 else np.array([1.0, 0.0])
-    start = start - 0.5 * SWING_LENGTH * heading  # wind up away from the centre
+    # The swing comes down towards the table centre; the hanging bag swings ahead of the
+    # gripper and lands beyond it, so the gripper stops half a bag short of the centre.
+    here = g.pos[:2]
+    heading = -here / np.linalg.norm(here) if np.linalg.norm(here) > 0.05 else np.array([1.0, 0.0])
+    half_bag = 0.45 * ctx.scene.mesh.spec.flat_length
+    end = np.array([*(-half_bag * heading), 0.03])
+    start = end[:2] - SWING_LENGTH * heading
     start = np.clip(start, [-0.42, -0.32], [0.42, 0.32])
     ctx.ctl.move({arm: (np.array([*start, p.lift_height]), r0)}, speed=CARRY_SPEED)
-    low = np.array([*(start + 0.3 * SWING_LENGTH * heading), 0.08])
-    end = np.array([*(start + SWING_LENGTH * heading), 0.03])
-    low[:2] = np.clip(low[:2], [-0.42, -0.32], [0.42, 0.32])
-    end[:2] = np.clip(end[:2], [-0.42, -0.32], [0.42, 0.32])
+    low = np.array([*(start + 0.6 * (end[:2] - start)), 0.08])
     ctx.ctl.move({arm: (low, r0)}, speed=SWING_SPEED)
     ctx.ctl.move({arm: (end, r0)}, speed=0.3)
     ctx.data["shake_s"] = duration

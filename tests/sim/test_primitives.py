@@ -22,11 +22,6 @@ def _angle(a, b):
     return float(np.degrees(np.arccos(np.clip(np.dot(a, b), -1.0, 1.0))))
 
 
-@pytest.mark.xfail(
-    reason="known weakness (docs/sim.md): a bag laid out by the swing keeps its round bottom end, so its "
-    "visible area is about that of the crumpled bag it came from",
-    strict=False,
-)
 def test_shake_expands_a_compressed_bag_on_most_seeds(backend):
     gains = []
     for seed in (0, 1, 2):
@@ -34,8 +29,8 @@ def test_shake_expands_a_compressed_bag_on_most_seeds(backend):
         before = backend.bag_state()["bag_area_px"]
         out = run(backend, demo_primitive(backend, "Shake", repetitions=1))
         after = backend.bag_state()["bag_area_px"]
-        gains.append(out.status is OutcomeStatus.DONE and after > before)
-    assert sum(gains) >= 2, gains
+        gains.append((out.status.value, before, after))
+    assert sum(status == "done" and a > b for status, b, a in gains) >= 2, gains
 
 
 def test_flip_turns_the_opening_on_some_seeds(backend):
