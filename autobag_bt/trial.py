@@ -98,22 +98,29 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
         raise TrialSetupError(f"backend '{cfg.backend}' rejected its options {options}: {e}") from e
     out = cfg.run_dir()
     skills = SkillRunner(backend)
+    extra: dict[str, Any] = {
+        "tree": str(cfg.tree),
+        "backend": cfg.backend,
+        "seed": cfg.seed,
+        "perception": cfg.perception,
+        **options,
+    }
     try:
-        backend.reset(seed=cfg.seed)
+        try:
+            backend.reset(seed=cfg.seed)
+        except Exception as e:  # e.g. no state of the requested tier for this seed: a failed trial
+            log = RunLog(out, images=False)
+            result = RunResult("error", 0, 0, 0, 0.0, message=f"reset failed: {type(e).__name__}: {e}", extra=extra)
+            log.write_json("result.json", result.to_dict())
+            log.close()
+            return result, out
+        extra.update(getattr(backend, "trial_info", dict)())  # what the backend knows of this trial
         ctx = Context(
             backend=backend, perception=PerceptionService(model), skills=skills, rng=np.random.default_rng(cfg.seed)
         )
         judge = Judge(backend, objects=PAPER.protocol.objects) if isinstance(backend, GroundTruth) else None
         runner = TrialRunner(root, ctx, log=RunLog(out), time_limit=cfg.time_limit, judge=judge, out=status)
-        result = runner.run(
-            extra={
-                "tree": str(cfg.tree),
-                "backend": cfg.backend,
-                "seed": cfg.seed,
-                "perception": cfg.perception,
-                **options,
-            }
-        )
+        result = runner.run(extra=extra)
     finally:
         skills.close()
         backend.close()

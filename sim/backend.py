@@ -61,6 +61,14 @@ def _parse_bool(value: Any) -> bool:
     return bool(value)
 
 
+TIER_ATTEMPTS = 8
+"""Adjustments tried per reset until the state falls into the requested tier."""
+
+
+class TierMismatchError(RuntimeError):
+    """No initial state of the requested tier could be made for this seed."""
+
+
 class MujocoBackend:
     """Simulated AutoBag cell.
 
@@ -178,6 +186,44 @@ class MujocoBackend:
         tier = int(rng.choice(TIERS)) if tier is None else int(tier)
         if tier not in TIERS:
             raise ValueError(f"tier must be one of {TIERS}, got {tier!r}")
+        from sim.initial import initial_state
+        from sim.tiers import classify
+
+        # "We initialize the bag by compressing and then adjusting it to make it fall into
+        # one of the tiers" (Protocol): make a state, classify it, adjust (a stronger
+        # recipe, new random draws) until the classifier agrees.
+        report = None
+        last_error: Exception | None = None
+        for attempt in range(TIER_ATTEMPTS):
+            self._clear_scene()
+            try:
+                initial_state(self, tier, rng, strength=1.0 + 0.5 * attempt)
+            except PhysicsError as e:  # this adjustment blew up: try the next one
+                last_error = e
+                continue
+            report = classify(self.bag_state(), self._labels_now(), self.calibration)
+            if report.tier == tier:
+                break
+        if report is None:
+            raise TierMismatchError(f"every tier-{tier} adjustment for seed {seed} was unstable: {last_error}")
+        self.tier_report = {"requested": tier, "attempts": attempt + 1, **report.to_dict()}
+        if report.tier != tier:
+            raise TierMismatchError(
+                f"no tier-{tier} state in {TIER_ATTEMPTS} attempts for seed {seed}: "
+                f"the last was tier {report.tier} ({report.reason})"
+            )
+        self.monitor.rebase()
+        self.last_tier = tier
+        self._index = 0
+        self._reset_done = True
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self._render_seed = seed
+        return self.observe()
+
+    def _clear_scene(self) -> None:
+        """Back to the model's reference state, grippers home and open."""
         sc = self.scene
         m, d = sc.model, sc.data
         mujoco.mj_resetData(m, d)
@@ -192,20 +238,12 @@ class MujocoBackend:
         self.air.reset()
         self.friction.extra_normal = None
         mujoco.mj_forward(m, d)
-        from sim.initial import initial_state
-
         self.ctl.begin(None)
         self._set_phase("settle")
-        initial_state(self, tier, rng)
-        self.monitor.rebase()
-        self.last_tier = tier
-        self._index = 0
-        self._reset_done = True
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        self._render_seed = seed
-        return self.observe()
+
+    def _labels_now(self) -> np.ndarray:
+        """Ground-truth overhead labels of the current state (for the tier check)."""
+        return self._get_renderer().labels()
 
     def observe(self, *, uv: bool = False, ground_truth: bool = False) -> Observation:
         """Render the overhead camera (and the UV frame and ground-truth labels when asked)."""
@@ -327,6 +365,10 @@ class MujocoBackend:
         """Whether the bag's centre lies over the table."""
         c = self.scene.positions[:, :2].mean(axis=0)
         return bool(abs(c[0]) <= TABLE_SIZE[0] / 2 and abs(c[1]) <= TABLE_SIZE[1] / 2)
+
+    def trial_info(self) -> dict[str, Any]:
+        """What this trial is, for result.json: bag, tier and the tier classifier's check."""
+        return {"bag": self.spec.name, "tier": self.last_tier, "tier_check": getattr(self, "tier_report", None)}
 
     def bag_state(self) -> dict[str, Any]:
         """Geometric ground truth of the bag now (for tests, logs and the judge)."""

@@ -69,13 +69,16 @@ def _press(height_end: float, duration: float, k: float = 0.5):  # noqa: ANN202
     return field
 
 
-def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator) -> None:
+def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, strength: float = 1.0) -> None:
     """Put the bag into a seeded initial state of ``tier`` and let it settle.
 
     Args:
         backend: The backend (its scene is at the model's reference state).
         tier: 1, 2 or 3.
         rng: The trial's random generator.
+        strength: How hard to adjust (1: the plain recipe). The reset raises it when
+            the tier classifier says a state missed its tier: tier 1 squeezes the mouth
+            harder, tier 3 pushes the crumpled bag together harder.
 
     """
     sc = backend.scene
@@ -92,7 +95,7 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator) -
         h = mesh.spec.body_height
         upper = np.flatnonzero((rest[:, 2] > 0.4 * h) & (rest[:, 2] <= h + 1e-9))
         weight = ((rest[upper, 2] - 0.4 * h) / (0.6 * h))[:, None]
-        squeeze = float(rng.uniform(0.5, 0.8))
+        squeeze = float(rng.uniform(0.5, 0.8)) * strength
 
         def field(x: np.ndarray, v: np.ndarray) -> np.ndarray:
             f = np.zeros_like(x)
@@ -126,4 +129,15 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator) -
             return f
 
         _run(backend, 1.2, hold)
+        # Pushed together from its outline towards its centre: compressed, as the
+        # paper's example of a tier-3 state.
+        k = 0.003 * strength * float(rng.uniform(0.8, 1.2))  # ~0.6 mN a vertex at 20 cm, like tier 1's squeeze
+
+        def gather(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+            f = np.zeros_like(x)
+            c = x[:, :2].mean(axis=0)
+            f[:, :2] = -k * (x[:, :2] - c) - 0.0005 * v[:, :2]
+            return f
+
+        _run(backend, 0.8 * strength, gather)
     _run(backend, 0.8)

@@ -94,7 +94,7 @@ def test_same_seed_same_trial(backend):
     out_b = run(backend, demo_primitive(backend, "Rotate"))
     assert np.array_equal(a, b) and np.array_equal(xa, xb)
     assert out_a.status == out_b.status and np.array_equal(pa, backend.positions())
-    c = backend.reset(seed=12, tier=3)
+    c = backend.reset(seed=13, tier=3)  # (seed 12 has no tier-3 state: TierMismatchError, see docs/sim.md)
     assert not np.array_equal(xa, backend.positions()) and c.index == 0
 
 

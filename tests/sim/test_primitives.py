@@ -78,7 +78,7 @@ def test_lifting_both_handles_lifts_the_whole_bag(backend):
 
 
 def test_object_dropped_into_an_open_bag_stays_in_when_lifted(backend):
-    backend.reset(seed=0, tier=1)
+    backend.reset(seed=0, tier=2)  # any settled start: the bag is then set to its open rest shape
     sc = backend.scene
     # Held open: the rest shape is the bag opened as wide as it goes.
     x = sc.rest.copy()
