@@ -13,15 +13,18 @@ LIFT = ["PinPull", "PinPull", "Lift"]
 FINISH = ["InsertObjects", *LIFT]
 
 
-def run(initial, transitions, max_ticks=500, **kw):
+def run(initial, transitions, max_ticks=500, threaded=False, **kw):
     backend = ScriptedBackend(bag_states(), initial, transitions=transitions, **kw)
-    ctx = make_context(backend)
+    ctx = make_context(backend, threaded=threaded)
     tree = py_trees.trees.BehaviourTree(load_tree(str(TREE)))
     tree.setup(context=ctx)
     for _ in range(max_ticks):
         tree.tick()
         if tree.root.status in (Status.SUCCESS, Status.FAILURE):
             break
+        if ctx.skills.active is not None:
+            ctx.skills.active.wait(1.0)
+    ctx.skills.close()
     return tree, backend, ctx
 
 
@@ -121,17 +124,6 @@ def test_stage_1_loop_with_threaded_skills():
         "Rotate": "upward",
         "Dilate": "ready",
     }
-    backend = ScriptedBackend(bag_states(), "crumpled", transitions=transitions)
-    ctx = make_context(backend, threaded=True)
-    tree = py_trees.trees.BehaviourTree(load_tree(str(TREE)))
-    tree.setup(context=ctx)
-    for _ in range(5000):
-        tree.tick()
-        if tree.root.status in (Status.SUCCESS, Status.FAILURE):
-            break
-        active = ctx.skills.active
-        if active is not None:
-            active.wait(1.0)
-    ctx.skills.close()
+    tree, backend, _ = run("crumpled", transitions, max_ticks=5000, threaded=True)
     assert backend.kinds() == ["Shake", "Compress", "Flip", "Shake", "Compress", "Flip", "Rotate", "Dilate", *FINISH]
     assert tree.root.status == Status.SUCCESS
