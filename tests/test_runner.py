@@ -2,9 +2,11 @@
 
 import _thread
 import json
+import signal
 import threading
 
 import numpy as np
+import pytest
 
 from autobag_bt.loader import load_tree
 from autobag_bt.runlog import RunLog
@@ -44,7 +46,19 @@ def test_run_writes_result_log_and_step_images(tmp_path):
     assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 7  # initial state + one per action
 
 
-def test_ctrl_c_halts_the_skill_stops_the_robot_and_keeps_the_log(tmp_path):
+@pytest.fixture
+def sigint_handler():
+    """Python's own SIGINT handler, as under a terminal.
+
+    A process started in the background by a non-interactive shell ignores SIGINT, and
+    then ``interrupt_main()`` does nothing.
+    """
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_ctrl_c_halts_the_skill_stops_the_robot_and_keeps_the_log(tmp_path, sigint_handler):
     backend = ScriptedBackend(bag_states(), "upward", transitions=OPEN, block=True)
     ctx = make_context(backend, threaded=True)
     runner = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None)
@@ -52,6 +66,8 @@ def test_ctrl_c_halts_the_skill_stops_the_robot_and_keeps_the_log(tmp_path):
     def press_ctrl_c():
         backend.started.wait(5.0)
         _thread.interrupt_main()
+        threading.Event().wait(20.0)
+        backend.block = False  # never hang the suite, even if the interrupt got lost
 
     threading.Thread(target=press_ctrl_c, daemon=True).start()
     result = runner.run()
