@@ -52,7 +52,7 @@ def test_short_trial_writes_a_complete_run_directory(tmp_path):
     )
     result = json.loads((out / "result.json").read_text())
     assert rc == (0 if result["status"] == "success" else 1)
-    assert RESULT_FIELDS <= set(result), RESULT_FIELDS - set(result)
+    assert set(result) >= RESULT_FIELDS, RESULT_FIELDS - set(result)
     assert result["status"] in ("success", "gave_up", "failure")  # ran to its end
     assert result["tier"] == 2 and result["bag"] == "train1" and result["seed"] == 0
     assert result["failure_mode"] in (None, "A", "B", "C", "D", "E")
