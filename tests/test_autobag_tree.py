@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import py_trees
+import pytest
 from py_trees.common import Status
 
 from autobag_bt.loader import load_tree
@@ -34,7 +35,8 @@ def test_initial_opening_skips_stage_1():
     assert tree.root.status == Status.SUCCESS
 
 
-def test_stage_1_loop_shakes_small_bags_and_resets_after_a_failed_flip():
+@pytest.mark.parametrize("threaded", [False, True], ids=["instant", "threaded"])
+def test_stage_1_loop_shakes_small_bags_and_resets_after_a_failed_flip(threaded):
     transitions = {
         "Shake": "flat",
         "Compress": "flat",
@@ -42,7 +44,7 @@ def test_stage_1_loop_shakes_small_bags_and_resets_after_a_failed_flip():
         "Rotate": "upward",
         "Dilate": "ready",
     }
-    tree, backend, _ = run("crumpled", transitions)
+    tree, backend, _ = run("crumpled", transitions, max_ticks=5000, threaded=threaded)
     assert backend.kinds() == [
         "Shake",  # S < S1: shake to expand
         "Compress",
@@ -113,17 +115,4 @@ def test_a_lost_opening_in_stage_2_falls_back_to_stage_1():
     transitions = {"Rotate": "upward", "Dilate": ["flat", "ready"], "Compress": "flat", "Flip": "upward"}
     tree, backend, _ = run("upward", transitions)
     assert backend.kinds() == ["Rotate", "Dilate", "Compress", "Flip", "Rotate", "Dilate", *FINISH]
-    assert tree.root.status == Status.SUCCESS
-
-
-def test_stage_1_loop_with_threaded_skills():
-    transitions = {
-        "Shake": "flat",
-        "Compress": "flat",
-        "Flip": ["sideways", "upward"],
-        "Rotate": "upward",
-        "Dilate": "ready",
-    }
-    tree, backend, _ = run("crumpled", transitions, max_ticks=5000, threaded=True)
-    assert backend.kinds() == ["Shake", "Compress", "Flip", "Shake", "Compress", "Flip", "Rotate", "Dilate", *FINISH]
     assert tree.root.status == Status.SUCCESS
