@@ -82,6 +82,13 @@ class GripParams:
         slip_time: Time constant (s) of the pull average the slip test uses: jaws slip under
             a sustained pull, not under a one-step impulse of the solver.
         max_ties: Most vertices one grasp ties (the pool size bounds it too).
+        ties_per_layer: Most vertices tied in each grasped layer, those nearest the jaws'
+            centre. A jaw pad (about 2 x 2 cm) is smaller than a mesh cell (3-4 cm), so a
+            pinch holds about one vertex of each layer; tying every vertex in the jaw volume
+            clamps a patch several cells wide, and the coarse shell then cannot bend next to
+            the jaws: a bag held by its bottom stuck out ~60 deg from vertical instead of
+            hanging (measured: 16 ties, lowest point 0.34 m under a 0.6 m grasp; 1-2 ties,
+            0.10 m, i.e. hanging straight down).
         jaw_depth: Height (m) above the fingertips from which film ends up between the jaws: the
             fingers (4.4 cm) plus the palm sweeping loose film down as the gripper descends.
 
@@ -91,6 +98,7 @@ class GripParams:
     extra_layer_share: float = 0.2
     slip_time: float = 0.05
     max_ties: int = 16
+    ties_per_layer: int = 2
     jaw_depth: float = 0.06
 
 
@@ -282,11 +290,20 @@ class Gripper:
         if len(tris) == 0:
             return None
         verts = np.unique(el[tris])
-        budget = min(self.params.max_ties, len(self._free_slots))
-        if len(verts) > budget:
-            centre = self.actual_pos + self.actual_rot[:, 2] * (self.params.jaw_depth / 2)
-            verts = verts[np.argsort(np.linalg.norm(x[verts] - centre, axis=1))[:budget]]
-        layers = _patches(el[tris], verts)
+        # Layers are the connected patches of the film in the jaws; from each, tie the
+        # vertices nearest the jaws' centre (the pinch), at most ties_per_layer of them.
+        patch = _patches(el[tris], verts)
+        centre = self.actual_pos + self.actual_rot[:, 2] * (self.params.jaw_depth / 2)
+        dist = np.linalg.norm(x[verts] - centre, axis=1)
+        keep = np.concatenate(
+            [
+                np.flatnonzero(patch == k)[np.argsort(dist[patch == k])[: self.params.ties_per_layer]]
+                for k in range(int(patch.max()) + 1)
+            ]
+        )
+        keep = keep[np.argsort(dist[keep])][: min(self.params.max_ties, len(self._free_slots))]
+        verts = verts[np.sort(keep)]
+        _, layers = np.unique(patch[np.sort(keep)], return_inverse=True)
         slots = np.array([self._free_slots.pop() for _ in verts])
         m, d = sc.model, sc.data
         rot, pos = self.actual_rot, self.actual_pos
