@@ -8,7 +8,9 @@ The paper sorts initial states into three tiers by eye:
 
 :func:`classify` makes that judgement from the simulator's ground truth: the opening's
 outward normal (rim polygon, :func:`sim.metrics.opening`), how much rim the overhead
-camera sees, the rim hull and bag area normalised like the metrics (A_CH, S). The
+camera sees, and A_CH and S measured on the ground-truth labels exactly as the controller
+measures them (:func:`autobag_bt.metrics.compute_metrics`), so that a state the controller
+would already call ready is never filed as tier 1. The
 thresholds are in :class:`TierCriteria`; :func:`sim.initial.initial_state` recipes are
 checked against them after every reset, so a trial asked for tier 2 really starts in one.
 """
@@ -22,8 +24,9 @@ from typing import Any
 import numpy as np
 
 from autobag_bt.backend import BagCalibration
+from autobag_bt.metrics import compute_metrics
 from autobag_bt.params import PAPER
-from autobag_bt.perception import SegClass
+from autobag_bt.perception import SegClass, Segmentation
 
 
 @dataclass(frozen=True)
@@ -55,8 +58,8 @@ class TierReport:
         tilt_deg: Angle of the opening normal from +z (0 up, 90 sideways, 180 down).
         rim_pixels: Rim pixels in the overhead labels.
         handle_pixels: Handle pixels in the overhead labels.
-        hull_area_ratio: Ground-truth A_CH (rim hull over the calibration's).
-        area_ratio: Ground-truth S (bag area over the laid-flat area).
+        hull_area_ratio: A_CH of the ground-truth labels (rim hull over the calibration's).
+        area_ratio: S of the ground-truth labels (bag area over the laid-flat area).
         reason: Why this tier.
     """
 
@@ -82,8 +85,7 @@ def classify(
     """Classify a bag state into a tier.
 
     Args:
-        state: :meth:`sim.backend.MujocoBackend.bag_state` (opening normal, rim hull and
-            bag area in pixels).
+        state: :meth:`sim.backend.MujocoBackend.bag_state` (its opening normal is used).
         labels: Ground-truth overhead labels of the same moment.
         calibration: The bag's normalisers.
         criteria: Thresholds (defaults: :class:`TierCriteria`).
@@ -97,8 +99,8 @@ def classify(
     tilt = math.degrees(math.acos(max(-1.0, min(1.0, nz))))
     rim = int((labels == int(SegClass.RIM)).sum())
     handles = int((labels == int(SegClass.HANDLE)).sum())
-    a_ch = float(state["rim_hull_px"]) / calibration.max_rim_hull_px
-    s = float(state["bag_area_px"]) / calibration.max_area_px
+    m = compute_metrics(Segmentation(labels=labels, index=0), calibration)
+    a_ch, s = float(m.hull_area_ratio), float(m.area_ratio)
     measured = {"tilt_deg": tilt, "rim_pixels": rim, "handle_pixels": handles, "hull_area_ratio": a_ch, "area_ratio": s}
     if tilt <= c.upward_deg and rim >= c.min_rim_pixels and a_ch < c.max_tier1_hull:
         return TierReport(1, reason=f"opening up ({tilt:.0f} deg), {rim} rim px, A_CH {a_ch:.2f} small", **measured)

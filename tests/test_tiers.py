@@ -11,31 +11,52 @@ from tests import segmentations as S
 CAL = S.calibration(max_area_px=10_000, max_rim_hull_px=5_000)
 
 
-def state(tilt_deg, hull_px, area_px):
+def state(tilt_deg):
     t = math.radians(tilt_deg)
-    return {"opening_normal": [math.sin(t), 0.0, math.cos(t)], "rim_hull_px": hull_px, "bag_area_px": area_px}
+    # The mesh's own hull and area disagree with the labels on purpose: the labels decide.
+    return {"opening_normal": [math.sin(t), 0.0, math.cos(t)], "rim_hull_px": 1.0, "bag_area_px": 1.0}
 
 
-def labels(rim_px=200, handle_px=100):
+def labels(rim_side, bag_px, handle_px=100):
+    """A bag of ``bag_px`` pixels with a square rim outline of side ``rim_side`` (0: a 5-pixel stub)."""
     lab = np.zeros((120, 160), np.uint8)
-    lab.flat[:rim_px] = 2
-    lab.flat[rim_px : rim_px + handle_px] = 3
+    lab.flat[:bag_px] = 1
+    if rim_side:
+        sq = np.zeros((rim_side, rim_side), bool)
+        sq[[0, -1], :] = sq[:, [0, -1]] = True
+        lab[40 : 40 + rim_side, 50 : 50 + rim_side][sq] = 2
+    else:
+        lab[60, 50:55] = 2
+    lab[0, 160 - handle_px :] = 3
     return lab
 
 
 @pytest.mark.parametrize(
-    ("tilt", "hull", "area", "rim", "handles", "tier", "why"),
+    ("tilt", "side", "area", "handles", "tier", "why"),
     [
-        (10, 1_000, 4_000, 200, 100, 1, "opening up"),
-        (10, 3_000, 4_000, 200, 100, 3, "already open"),  # too open for tier 1
-        (10, 1_000, 4_000, 5, 100, 3, "rim hardly visible"),
-        (85, 500, 7_000, 80, 100, 2, "lying sideways"),
-        (95, 500, 3_000, 80, 100, 3, "compressed"),  # sideways but not expanded
-        (170, 100, 3_000, 10, 0, 3, "no visible handles"),
+        (10, 32, 4_000, 100, 1, "opening up"),  # A_CH 31^2 / 5000 = 0.19
+        (10, 60, 4_000, 100, 3, "already open"),  # A_CH 0.70: too open for tier 1
+        (10, 0, 4_000, 100, 3, "rim hardly visible"),
+        (85, 22, 7_000, 100, 2, "lying sideways"),
+        (95, 22, 3_000, 100, 3, "compressed"),  # sideways but not expanded
+        (170, 0, 3_000, 0, 3, "no visible handles"),
     ],
 )
-def test_classify(tilt, hull, area, rim, handles, tier, why):
-    report = classify(state(tilt, hull, area), labels(rim, handles), CAL)
+def test_classify(tilt, side, area, handles, tier, why):
+    report = classify(state(tilt), labels(side, area, handles), CAL)
     assert report.tier == tier and why in report.reason
     assert report.tilt_deg == pytest.approx(tilt)
     assert report.to_dict()["tier"] == tier
+
+
+def test_classify_measures_a_ch_like_the_controller():
+    # The metrics service's A_CH and S of the same labels, not the mesh's projection.
+    from autobag_bt.metrics import compute_metrics
+    from autobag_bt.perception import Segmentation
+
+    lab = labels(32, 4_000)
+    report = classify(state(10), lab, CAL)
+    m = compute_metrics(Segmentation(labels=lab, index=0), CAL)
+    assert report.hull_area_ratio == pytest.approx(m.hull_area_ratio)
+    assert report.area_ratio == pytest.approx(m.area_ratio)
+    assert report.hull_area_ratio == pytest.approx(31**2 / 5_000)
