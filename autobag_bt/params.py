@@ -55,12 +55,13 @@ class RecenterParams:
     """Recenter: grasp, lift, translate to the workspace centre, place.
 
     Attributes:
-        lift_height: Height (m) the bag is lifted to. Not in the paper; 0.15 m clears
-            a crumpled bag off the table.
+        lift_height: Height (m) the grasp point is lifted to. Not in the paper; 0.05 m:
+            the bag is slid to the centre with the grasped part lifted, so a standing bag
+            stays standing (lifted by its bottom from inside it would hang upside down).
 
     """
 
-    lift_height: float = 0.15
+    lift_height: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -68,11 +69,13 @@ class RotateParams:
     """Rotate: grasp, lift, rotate the gripper by Euler angles, place.
 
     Attributes:
-        lift_height: Height (m). Not in the paper; 0.10 m lifts the grasped part clear.
+        lift_height: Height (m). Not in the paper; 0.01 m lifts the grasped part clear of
+            the table while the rest of a standing bag stays on it (Stage 2 rotates a
+            standing bag by its bottom, grasped through the opening).
 
     """
 
-    lift_height: float = 0.10
+    lift_height: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -116,14 +119,15 @@ class CompressParams:
         repetitions: :math:`k_c`, number of lift-and-press motions.
         pause: Pause (s) after every repetition to let the bag settle.
         alpha: Gripper angle with the horizontal plane (rad).
-        lift_height: Height (m) each repetition lifts to. Not in the paper; 0.30 m.
+        lift_height: Height (m) each repetition lifts to. Not in the paper ("lift it up
+            in midair"); 0.60 m lets a 52 cm bag held by its bottom hang clear of the table.
 
     """
 
     repetitions: int = 4
     pause: float = 0.9
     alpha: float = math.pi / 7
-    lift_height: float = 0.30
+    lift_height: float = 0.60
 
 
 @dataclass(frozen=True)

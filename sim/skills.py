@@ -67,14 +67,28 @@ DILATE_SPEED = 0.05
 """Speed (m/s) of each Dilate finger."""
 TORQUE_FILTER = 0.05
 """Time constant (s) of the wrist torque low-pass filter."""
-DILATE_DEPTH = 0.08
-"""How far (m) below the local rim Dilate's fingers go."""
+DILATE_DEPTH = 0.03
+"""How far (m) below the local rim Dilate's fingers go: just under the rim, which is
+what they must spread (8 cm down they spread the walls and the rim stayed as it was:
+a tier-1 bag's A_CH went 0.24 -> 0.30 at 8 cm, 0.24 -> 0.46 at 3 cm)."""
+DILATE_EASE = 0.01
+"""How far (m) Dilate's fingers move back toward the centre before they are withdrawn."""
 PULL_SPEED = 0.10
 """Speed (m/s) of Pin-Pull's pull."""
 DROP_TIMESTEP = 2e-3
 """Physics step (s) while a released object falls into the bag (notes: 5 ms lets it through the film)."""
 LIFT_SPEED = 0.3
 """Speed (m/s) of Lift."""
+COMPRESS_LOW = 0.05
+"""Height (m) of Compress's grasp point at the bottom of each press."""
+COMPRESS_SPEED = 0.4
+"""Speed (m/s) of Compress's lifts and presses."""
+COMPRESS_WEIGH = 0.3
+"""Time (s) Compress holds still at the top of a lift to weigh the hanging bag."""
+COMPRESS_CONTACT = 0.4
+"""The bag meets the table when the wrist's pull falls below this share of its hanging weight."""
+COMPRESS_DEPTH = 0.05
+"""How far (m) Compress presses on past the contact."""
 SELF_COLLISION_PHASES = frozenset({"Compress", "Flip", "Dilate", "PinPull", "InsertObjects", "Lift", "settle"})
 """Primitives (and the reset's settling) during which, under the ``auto`` policy, the
 film collides with itself: whenever the opening or the layers' order matters."""
@@ -301,15 +315,36 @@ def fold(ctx: SkillContext, p: Fold) -> None:
 
 
 def compress(ctx: SkillContext, p: Compress) -> None:
-    """Grasp at angle alpha, then k_c times: lift, press down to the table, pause."""
+    """Grasp at angle alpha, then k_c times: lift into midair, press down until the bag meets the table, pause.
+
+    "Until contact with the workspace" is read off the wrist: the pull of the hanging bag
+    (weighed at the top of each lift) falls as the table takes its weight; the press goes
+    on :data:`COMPRESS_DEPTH` past that point (never below :data:`COMPRESS_LOW`), which
+    squeezes the air through the opening, and the last press lets go there.
+    """
     arm, xy = _single_grasp(ctx, p.point, alpha=p.alpha)
     g = ctx.grippers[arm]
     rot = g.rot
-    low = 0.05
+    dt = ctx.scene.model.opt.timestep
+    contacts = []
     for _ in range(p.repetitions):
-        ctx.ctl.move({arm: (np.array([xy[0], xy[1], p.lift_height]), rot)}, speed=0.8)
-        ctx.ctl.move({arm: (np.array([xy[0], xy[1], low]), rot)}, speed=0.8)
+        ctx.ctl.move({arm: (np.array([xy[0], xy[1], p.lift_height]), rot)}, speed=COMPRESS_SPEED)
+        weight = 0.0
+        for _ in range(max(1, round(COMPRESS_WEIGH / dt))):
+            ctx.ctl.step()
+            weight += g.pull_force() * dt / COMPRESS_WEIGH
+        load = {"f": weight}
+
+        def touched(load: dict[str, float] = load, weight: float = weight) -> bool:
+            load["f"] += (g.pull_force() - load["f"]) * min(1.0, dt / TORQUE_FILTER)
+            return load["f"] < COMPRESS_CONTACT * weight
+
+        ctx.ctl.move({arm: (np.array([xy[0], xy[1], COMPRESS_LOW]), rot)}, speed=COMPRESS_SPEED, stop=touched)
+        contacts.append(round(float(g.pos[2]), 3))
+        low = max(COMPRESS_LOW, float(g.pos[2]) - COMPRESS_DEPTH)
+        ctx.ctl.move({arm: (np.array([xy[0], xy[1], low]), rot)}, speed=COMPRESS_SPEED)
         ctx.ctl.wait(p.pause)
+    ctx.data["contact_heights_m"] = contacts
     ctx.data["peak_pressure_pa"] = round(float(ctx.ctl.air.pressure), 4)
     ctx.release((arm,))
 
@@ -415,11 +450,16 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
         ctx.data[f"{a}_moved_m"] = round(moved[a], 4)
         ctx.data[f"{a}_stopped_on"] = stopped[a]
         ctx.data[f"{a}_peak_torque_nm"] = round(peak[a], 4)
-    # Withdraw straight up with the fingers still touching, so the walls slide off them
-    # instead of snapping back all at once.
-    ctx.ctl.move({a: (g.pos + np.array([0, 0, DILATE_DEPTH + 0.1]), g.rot) for a, g in ctx.grippers.items()}, speed=0.1)
+    # Withdraw: ease the fingers back off the walls, then straight up. Pulled up while
+    # still pressing on the walls, their friction lifted the whole bag and tipped it over.
+    ctx.ctl.move(
+        {a: (ctx.grippers[a].pos - np.array([*dirs[a], 0.0]) * DILATE_EASE, rot[a]) for a in ("left", "right")},
+        speed=DILATE_SPEED,
+    )
     for g in ctx.grippers.values():
         g.set_finger_contacts(False)
+    ctx.ctl.move({a: (g.pos + np.array([0, 0, DILATE_DEPTH + 0.1]), g.rot) for a, g in ctx.grippers.items()}, speed=0.3)
+    for g in ctx.grippers.values():
         g.closed = False
     ctx.ctl.wait(0.3)
 
