@@ -183,6 +183,21 @@ class Backend(Protocol):
         ...
 
 
+@runtime_checkable
+class MotionSource(Protocol):
+    """Optional capability: frames of the robot in motion, for the trial video.
+
+    A backend that has it records frames while it executes primitives (a simulator
+    renders a view of the cell, a real cell can read a scene camera); the run log puts
+    them into ``trial.mp4`` between the decision frames. Backends without it get a video
+    of the decision frames only.
+    """
+
+    def motion_frames(self) -> list[np.ndarray]:
+        """RGB ``(H, W, 3)`` uint8 frames recorded since the last call, oldest first (then forgotten)."""
+        ...
+
+
 class UnknownBackendError(LookupError):
     """No backend is registered under the requested name."""
 

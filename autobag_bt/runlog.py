@@ -10,7 +10,9 @@ Layout of a run directory::
                              (initial.png: before the first); NNN_<kind>_labels.png: the
                              class map itself (uint8, 0 background, 1 bag, 2 rim, 3 handle)
       tree.dot         the tree as Graphviz DOT
-      trial.mp4        the trial as a video: the step images, one per action (written at the end)
+      trial.mp4        the trial as a video: each step image held for STEP_HOLD_S and, from a
+                       backend that records motion (backend.MotionSource), the robot moving
+                       in between, beside the last decision frame's segmentation
       result.json      summary (written last, also on Ctrl-C and on errors)
 
 Every line is flushed when written, so a crash or Ctrl-C loses nothing already logged.
@@ -65,6 +67,19 @@ def overlay(rgb: np.ndarray, seg: Segmentation | None, alpha: float = 0.45) -> n
     return np.where(mask, (rgb * (1 - alpha) + colours * alpha).astype(np.uint8), rgb)
 
 
+VIDEO_FPS = 10.0
+"""Frame rate of ``trial.mp4`` (motion frames are recorded at this rate of simulated time)."""
+STEP_HOLD_S = 0.5
+"""How long (s of video) each decision frame is shown."""
+
+
+def caption_bar(width: int, text: str) -> np.ndarray:
+    """A white 22-px RGB strip with a caption."""
+    bar = np.full((22, width, 3), 255, np.uint8)
+    cv2.putText(bar, text[:90], (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+    return bar
+
+
 class RunLog:
     """Writes a run directory.
 
@@ -83,7 +98,8 @@ class RunLog:
         self._last_snapshot: dict[str, str] | None = None
         self._video: cv2.VideoWriter | None = None
         self._video_size: tuple[int, int] | None = None
-        self.video_fps = 2.0
+        self.video_fps = VIDEO_FPS
+        self._last_panel: np.ndarray | None = None
         self.t0 = time.time()
 
     def event(self, kind: str, **fields: Any) -> None:
@@ -103,16 +119,42 @@ class RunLog:
         panel = np.concatenate([rgb, overlay(rgb, seg)], axis=1)
         scale = max(1, 320 // panel.shape[0])
         panel = cv2.resize(panel, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
-        bar = np.full((22, panel.shape[1], 3), 255, np.uint8)
-        cv2.putText(bar, caption[:90], (4, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
+        self._last_panel = panel
+        bar = caption_bar(panel.shape[1], caption)
         stem = "initial" if index < 0 else f"{index:03d}_{kind}"
         path = self.dir / "steps" / f"{stem}.png"
         if seg is not None:
             cv2.imwrite(str(self.dir / "steps" / f"{stem}_labels.png"), seg.labels)
         bgr = cv2.cvtColor(np.concatenate([bar, panel], axis=0), cv2.COLOR_RGB2BGR)
         cv2.imwrite(str(path), bgr)
-        self._video_frame(bgr)
+        for _ in range(max(1, round(self.video_fps * STEP_HOLD_S))):
+            self._video_frame(bgr)
         return path
+
+    def motion(self, frames: list[np.ndarray], caption: str) -> int:
+        """Append frames of the robot moving to ``trial.mp4``.
+
+        Each RGB frame fills the left half of the video, beside the segmentation overlay
+        of the last decision frame (what the action was chosen from).
+
+        Args:
+            frames: RGB frames, oldest first (any size: they are fitted).
+            caption: Caption of these frames (the running action).
+
+        Returns:
+            Frames written (0 before the first step image, which sets the video's size).
+        """
+        if not frames or self._last_panel is None:
+            return 0
+        h, w = self._last_panel.shape[:2]
+        half = w // 2
+        right = self._last_panel[:, half:]
+        bar = caption_bar(w, caption)
+        for rgb in frames:
+            left = cv2.resize(np.asarray(rgb, np.uint8), (half, h), interpolation=cv2.INTER_AREA)
+            frame = np.concatenate([bar, np.concatenate([left, right], axis=1)], axis=0)
+            self._video_frame(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+        return len(frames)
 
     def _video_frame(self, bgr: np.ndarray) -> None:
         """Append a frame to ``trial.mp4`` (opened on the first frame, at that frame's size)."""

@@ -20,6 +20,7 @@ from typing import Any, TextIO
 import py_trees
 from py_trees.common import Status
 
+from autobag_bt.backend import MotionSource
 from autobag_bt.context import Context
 from autobag_bt.display import dot_graph
 from autobag_bt.judge import Judge
@@ -243,7 +244,12 @@ class TrialRunner:
             seg = self.context.segmentation()
             m = self.context.metrics()
             fields["metrics_after"] = _metrics_fields(m)
+            backend = self.context.backend
+            motion = backend.motion_frames() if isinstance(backend, MotionSource) else []  # drained either way
             if self.log.images:
+                if motion:
+                    caption = f"#{record.index} {record.primitive.kind} ({record.node})"
+                    fields["motion_frames"] = self.log.motion(motion, caption)
                 outcome = record.outcome.status.value if record.outcome else "?"
                 cap = (
                     f"#{record.index} {record.primitive.kind} ({record.node}): {outcome}  "

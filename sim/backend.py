@@ -85,6 +85,9 @@ class MujocoBackend:
         air: Air model parameters.
         friction: Table friction parameters.
         grip: Grasp parameters.
+        video_fps: Frames per second of simulated time of the motion video
+            (:meth:`motion_frames`, a three-quarter view of the cell while primitives
+            run); 0 records none. Costs ~3-5 ms a frame on CPU.
 
     Raises:
         UnknownBagError: For an unknown bag name (the message lists the known ones).
@@ -105,6 +108,7 @@ class MujocoBackend:
         air: AirParams | None = None,
         friction: FrictionParams | None = None,
         grip: GripParams | None = None,
+        video_fps: float | str = 10.0,
     ) -> None:
         self.spec = get_bag(bag)
         if self_collision not in SELF_COLLISION_POLICIES:
@@ -132,6 +136,10 @@ class MujocoBackend:
         self._workspace = Workspace()
         self._camera = camera_model(*self.resolution)
         self._renderer: Any = None
+        self.video_fps = float(video_fps)
+        if self.video_fps < 0:
+            raise ValueError(f"video_fps must be >= 0, got {video_fps!r}")
+        self._recorder: Any = None
         self._index = 0
         self._calibration: BagCalibration | None = None
         self._spare = mujoco.MjData(m)
@@ -213,6 +221,8 @@ class MujocoBackend:
                 f"the last was tier {report.tier} ({report.reason})"
             )
         self.monitor.rebase()
+        if self._recorder is not None:
+            self._recorder.restart()  # simulated time went back; the reset itself is not filmed
         self.last_tier = tier
         self._index = 0
         self._reset_done = True
@@ -280,6 +290,7 @@ class MujocoBackend:
         wall0 = time.perf_counter()
         status, message = OutcomeStatus.DONE, ""
         self.monitor.rebase()
+        self._film(True)
         try:
             skill_for(primitive)(ctx, primitive)
             ctx.home(tuple(a for a, g in self.grippers.items() if g.grasp is None and g.held_object is None))
@@ -297,6 +308,8 @@ class MujocoBackend:
         except PhysicsError as e:
             status, message = OutcomeStatus.FAULT, f"{e}; the state before {primitive.kind} was restored"
             self._restore(snapshot)
+        finally:
+            self._film(False)
         wall = time.perf_counter() - wall0
         sim_t = float(self.ctl.stats.sim_time)
         data = dict(ctx.data)
@@ -329,12 +342,32 @@ class MujocoBackend:
         """Stop the running primitive at its next physics step (thread-safe, idempotent)."""
         self.ctl.stop_requested = True
 
+    def motion_frames(self) -> list[np.ndarray]:
+        """Frames of the cell recorded while primitives ran since the last call (see ``video_fps``)."""
+        return self._recorder.drain() if self._recorder is not None else []
+
+    def _film(self, on: bool) -> None:
+        """Attach the motion recorder to the physics steps (made on first use, in the stepping thread)."""
+        if not on or self.video_fps <= 0:
+            self.ctl.on_step = None
+            if self._recorder is not None:
+                self._recorder.release()
+            return
+        if self._recorder is None:
+            from sim.recorder import MotionRecorder
+
+            self._recorder = MotionRecorder(self.scene.model, self.scene.data, fps=self.video_fps)
+        self.ctl.on_step = self._recorder.on_step
+
     def close(self) -> None:
-        """Free the renderer."""
+        """Free the renderers."""
         self.stop()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._recorder is not None:
+            self._recorder.close()
+            self._recorder = None
 
     def __enter__(self) -> MujocoBackend:
         return self

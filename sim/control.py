@@ -123,6 +123,8 @@ class Controller:
         self.stop_requested = False
         self.field: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
         """Optional extra force field ``field(x, v) -> (N, 3)`` on the bag (used to prepare initial states)."""
+        self.on_step: Callable[[], None] | None = None
+        """Optional observer called after every physics step (the motion recorder)."""
 
     def begin(self, cancel: CancelToken | None) -> None:
         """Start a primitive: reset the counters and the real-time reference."""
@@ -158,6 +160,8 @@ class Controller:
             if name in self.must_hold and g.grasp is None and g.held_object is None:
                 raise GraspLostError(f"the {name} gripper lost its grasp")
         self.monitor.check()
+        if self.on_step is not None:
+            self.on_step()
         self.stats.steps += 1
         self.stats.sim_time = d.time - self._sim0
         if self.realtime:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from autobag_bt.loader import load_tree
-from autobag_bt.runlog import RunLog
+from autobag_bt.runlog import STEP_HOLD_S, VIDEO_FPS, RunLog
 from autobag_bt.runner import TrialRunner
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
@@ -43,7 +43,51 @@ def test_run_writes_result_log_and_step_images(tmp_path):
     import cv2
 
     video = cv2.VideoCapture(str(tmp_path / "trial.mp4"))
-    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 7  # initial state + one per action
+    hold = round(VIDEO_FPS * STEP_HOLD_S)
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 7 * hold  # initial state + one per action, each held
+
+
+class FilmingBackend(ScriptedBackend):
+    """A scripted backend that also "films" each primitive: three frames of one colour."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.pending = []
+
+    def execute(self, primitive, cancel):
+        out = super().execute(primitive, cancel)
+        self.pending += [np.full((60, 80, 3), (250, 200, 0), np.uint8)] * 3
+        return out
+
+    def motion_frames(self):
+        out, self.pending = self.pending, []
+        return out
+
+
+def test_motion_frames_of_a_motion_source_go_into_the_video_between_decision_frames(tmp_path):
+    import cv2
+
+    from autobag_bt.backend import MotionSource
+
+    backend = FilmingBackend(bag_states(), "upward", transitions=OPEN)
+    assert isinstance(backend, MotionSource)
+    ctx = make_context(backend, threaded=True)
+    TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
+    ctx.skills.close()
+    actions = [json.loads(x) for x in (tmp_path / "log.jsonl").read_text().splitlines()]
+    actions = [a for a in actions if a["event"] == "action"]
+    assert [a["motion_frames"] for a in actions] == [3] * 6
+    assert backend.pending == []  # drained
+    video = cv2.VideoCapture(str(tmp_path / "trial.mp4"))
+    hold = round(VIDEO_FPS * STEP_HOLD_S)
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 7 * hold + 6 * 3
+    for _ in range(hold):  # the initial decision frame
+        video.read()
+    ok, frame = video.read()  # the first motion frame: film on the left, under the caption bar
+    assert ok
+    h, w = frame.shape[:2]
+    left = cv2.cvtColor(frame[30:, : w // 2 - 4], cv2.COLOR_BGR2RGB).reshape(-1, 3).mean(axis=0)
+    assert np.allclose(left, (250, 200, 0), atol=25), left
 
 
 @pytest.fixture

@@ -134,3 +134,32 @@ def test_cancel_stops_the_primitive(backend):
     assert out.status is OutcomeStatus.CANCELLED
     assert out.data["sim_time_s"] < Shake(point=(0, 0)).repetitions / Shake(point=(0, 0)).frequency
     backend.home()
+
+
+def test_motion_frames_are_recorded_at_the_simulated_rate_and_drained(backend):
+    from autobag_bt.backend import MotionSource
+
+    assert isinstance(backend, MotionSource)
+    backend.reset(seed=0, tier=2)
+    assert backend.motion_frames() == []  # the reset's own settling is not filmed
+    out = run(backend, demo_primitive(backend, "Rotate"))
+    frames = backend.motion_frames()
+    expected = out.data["sim_time_s"] * backend.video_fps
+    assert abs(len(frames) - expected) <= 2, (len(frames), expected)
+    assert frames[0].shape == (240, 320, 3) and frames[0].dtype == np.uint8
+    assert np.abs(frames[0].astype(int) - frames[len(frames) // 2]).mean() > 0.5  # the scene moved
+    assert backend.motion_frames() == []
+
+
+def test_no_motion_frames_when_the_video_is_off():
+    from sim.backend import MujocoBackend
+
+    b = MujocoBackend(bag="train1", video_fps=0)
+    try:
+        b.reset(seed=0, tier=2)
+        run(b, demo_primitive(b, "Rotate"))
+        assert b.motion_frames() == [] and b.ctl.on_step is None
+    finally:
+        b.close()
+    with pytest.raises(ValueError, match="video_fps"):
+        MujocoBackend(bag="train1", video_fps=-1)
