@@ -3,7 +3,9 @@
 Each trial runs in its own worker process (a simulator is single-threaded; one process a
 core) and writes its own run directory ``OUT/tier<T>/seed<NNN>/``. The summary, per
 tier: Open Bag, #Placed and #Contained (mean +- std), n >= 1 and n = 2 successes,
-failure modes (A)-(E), actions and wall time per trial. It is written as
+failure modes (A)-(E), actions and wall time per trial; and over all trials, how each
+primitive ended (done, missed grasp, dropped, planning error, ...: which primitive keeps
+failing, read from each run's ``log.jsonl``). It is written as
 ``OUT/summary.json`` and ``OUT/summary.md`` after every finished trial, so an
 interrupted sweep keeps what it measured.
 """
@@ -28,6 +30,28 @@ from autobag_bt.trial import TrialConfig, TrialSetupError, run_trial
 MODES = ("A", "B", "C", "D", "E")
 
 
+def primitive_outcomes(log: Path) -> dict[str, dict[str, int]]:
+    """How each primitive a run sent ended: ``{kind: {outcome status: count}}``.
+
+    Args:
+        log: A run's ``log.jsonl``; a missing file gives ``{}``.
+    """
+    counts: dict[str, Counter[str]] = {}
+    if not log.exists():
+        return {}
+    for line in log.read_text().splitlines():
+        try:
+            e = json.loads(line)
+        except json.JSONDecodeError:  # a line cut short by a crash
+            continue
+        if e.get("event") != "action":
+            continue
+        kind = e.get("primitive", {}).get("kind", "?")
+        status = (e.get("outcome") or {}).get("status", "none")
+        counts.setdefault(kind, Counter())[status] += 1
+    return {k: dict(v) for k, v in counts.items()}
+
+
 def _one(cfg: TrialConfig) -> dict[str, Any]:
     """Worker: run one trial silently, return its result.json content (errors included)."""
     t0 = time.time()
@@ -40,6 +64,8 @@ def _one(cfg: TrialConfig) -> dict[str, Any]:
         out = {"status": "error", "message": f"{type(e).__name__}: {e}"}
     out.setdefault("tier", cfg.backend_options.get("tier"))
     out.setdefault("seed", cfg.seed)
+    if cfg.out is not None:
+        out["primitives"] = primitive_outcomes(Path(cfg.out) / "log.jsonl")
     out["wall_s"] = round(time.time() - t0, 2)
     return out
 
@@ -100,6 +126,14 @@ class Summary:
             )
         return rows
 
+    def primitive_rows(self) -> list[dict[str, Any]]:
+        """Over all trials, one row a primitive kind: how many were sent and how they ended."""
+        total: dict[str, Counter[str]] = {}
+        for t in self.trials:
+            for kind, by_status in (t.get("primitives") or {}).items():
+                total.setdefault(kind, Counter()).update(by_status)
+        return [{"primitive": k, "sent": sum(v.values()), **dict(v)} for k, v in sorted(total.items())]
+
     def markdown(self) -> str:
         """The summary as a Markdown table (the paper's Table I columns and more)."""
         head = (
@@ -115,13 +149,36 @@ class Summary:
                 f"{r['success_n1']}/{n} | {r['success_n2']}/{n} | {modes} | {r['errors']} | "
                 f"{r['actions']} | {r['wall_s']} |"
             )
+        prims = self.primitive_rows()
+        if prims:
+            statuses = sorted({k for r in prims for k in r} - {"primitive", "sent"}, key=lambda s: (s != "done", s))
+            lines += [
+                "",
+                "How each primitive ended, all trials:",
+                "",
+                "| primitive | sent | " + " | ".join(statuses) + " |",
+                "|---|---|" + "---|" * len(statuses),
+            ]
+            for r in prims:
+                lines.append(
+                    f"| {r['primitive']} | {r['sent']} | " + " | ".join(str(r.get(s, 0)) for s in statuses) + " |"
+                )
         return "\n".join(lines) + "\n"
 
     def write(self, out: Path) -> None:
         """Write summary.json and summary.md."""
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(
-            json.dumps({"expected": self.expected, "rows": self.rows(), "trials": self.trials}, indent=2, default=str)
+            json.dumps(
+                {
+                    "expected": self.expected,
+                    "rows": self.rows(),
+                    "primitives": self.primitive_rows(),
+                    "trials": self.trials,
+                },
+                indent=2,
+                default=str,
+            )
         )
         (out / "summary.md").write_text(
             f"# Evaluation ({len(self.trials)}/{self.expected} trials)\n\n{self.markdown()}"

@@ -159,3 +159,13 @@ def test_evaluate_summarises_tiers_in_the_papers_terms(tmp_path, scripted_backen
     assert (out / "tier2" / "seed001" / "result.json").exists()
     assert "| 1 | 2 | 2/2 |" in (out / "summary.md").read_text()
     assert {b.options["tier"] for b in scripted_backend} == {1, 2}
+    # How each primitive ended, from the run logs: the scripted trial sends six, all done.
+    kinds = [
+        json.loads(x)["primitive"]["kind"]
+        for x in (out / "tier1" / "seed000" / "log.jsonl").read_text().splitlines()
+        if json.loads(x)["event"] == "action"
+    ]
+    prims = {r["primitive"]: r for r in summary["primitives"]}
+    assert set(prims) == set(kinds) and sum(r["sent"] for r in prims.values()) == 4 * len(kinds)
+    assert all(r["sent"] == r["done"] for r in prims.values())
+    assert "| primitive | sent | done |" in (out / "summary.md").read_text()

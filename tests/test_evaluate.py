@@ -1,0 +1,31 @@
+"""Reading how each primitive ended out of a run log."""
+
+import json
+
+from autobag_bt.evaluate import Summary, primitive_outcomes
+
+
+def _action(kind, status):
+    return json.dumps({"event": "action", "primitive": {"kind": kind}, "outcome": {"status": status}})
+
+
+def test_primitive_outcomes_counts_kinds_and_statuses_and_survives_a_cut_line(tmp_path):
+    log = tmp_path / "log.jsonl"
+    lines = [json.dumps({"event": "start"}), _action("Flip", "missed_grasp"), _action("Flip", "done")]
+    lines += [_action("Dilate", "done"), '{"event": "act']  # the last line cut short by a crash
+    log.write_text("\n".join(lines) + "\n")
+    assert primitive_outcomes(log) == {"Flip": {"missed_grasp": 1, "done": 1}, "Dilate": {"done": 1}}
+    assert primitive_outcomes(tmp_path / "missing.jsonl") == {}
+
+
+def test_summary_adds_up_primitive_outcomes_over_trials():
+    s = Summary(expected=2)
+    s.trials = [
+        {"tier": 1, "seed": 0, "wall_s": 1.0, "primitives": {"Flip": {"done": 1, "missed_grasp": 2}}},
+        {"tier": 1, "seed": 1, "wall_s": 1.0, "primitives": {"Flip": {"missed_grasp": 1}, "Lift": {"done": 1}}},
+    ]
+    rows = {r["primitive"]: r for r in s.primitive_rows()}
+    assert rows["Flip"] == {"primitive": "Flip", "sent": 4, "done": 1, "missed_grasp": 3}
+    assert rows["Lift"]["sent"] == 1
+    md = s.markdown()
+    assert "| primitive | sent | done | missed_grasp |" in md and "| Flip | 4 | 1 | 3 |" in md
