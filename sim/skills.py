@@ -72,7 +72,8 @@ DILATE_DEPTH = 0.03
 what they must spread (8 cm down they spread the walls and the rim stayed as it was:
 a tier-1 bag's A_CH went 0.24 -> 0.30 at 8 cm, 0.24 -> 0.46 at 3 cm)."""
 DILATE_EASE = 0.01
-"""How far (m) Dilate's fingers move back toward the centre before they are withdrawn."""
+"""How far (m) Dilate's fingers move back toward the centre before they are withdrawn (at
+most as far as they spread: the two must stay apart)."""
 PULL_SPEED = 0.10
 """Speed (m/s) of Pin-Pull's pull."""
 DROP_TIMESTEP = 2e-3
@@ -453,7 +454,7 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
     # Withdraw: ease the fingers back off the walls, then straight up. Pulled up while
     # still pressing on the walls, their friction lifted the whole bag and tipped it over.
     ctx.ctl.move(
-        {a: (ctx.grippers[a].pos - np.array([*dirs[a], 0.0]) * DILATE_EASE, rot[a]) for a in ("left", "right")},
+        {a: (ctx.grippers[a].pos - np.array([*dirs[a], 0.0]) * min(DILATE_EASE, moved[a]), rot[a]) for a in dirs},
         speed=DILATE_SPEED,
     )
     for g in ctx.grippers.values():

@@ -116,3 +116,13 @@ def test_object_dropped_into_an_open_bag_stays_in_when_lifted(backend):
     assert out.status is OutcomeStatus.DONE, out.message
     assert backend.bag_lifted()
     assert backend.objects_in_bag() == 1
+
+
+def test_dilate_whose_fingers_stop_at_once_still_withdraws_cleanly(backend):
+    # Fingers that meet the walls at once must not be eased back towards each other
+    # (that brought the TCPs within 3 cm: a planning error).
+    backend.reset(seed=2, tier=1)
+    out = run(backend, demo_primitive(backend, "Dilate", torque_limit=1e-6))
+    assert out.status is OutcomeStatus.DONE, out.message
+    assert out.data["left_stopped_on"] == out.data["right_stopped_on"] == "torque"
+    assert out.data["left_moved_m"] < 0.005 and out.data["right_moved_m"] < 0.005
