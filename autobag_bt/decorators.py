@@ -18,6 +18,7 @@ import py_trees
 from py_trees.common import Status
 
 from autobag_bt import grasping
+from autobag_bt.backend import OutcomeStatus
 from autobag_bt.leaves.base import UsesContext
 from autobag_bt.nodes import NodeKind, ParamInfo, register_node
 from autobag_bt.params import PAPER
@@ -133,6 +134,12 @@ class ActionBudget(_ContextDecorator):
     and lets the child's loop look once more; the second refusal ends the child. On
     exhaustion the context flag ``budget_exhausted`` is set for the run log and the
     judge.
+
+    Refused primitives cost nothing, so a bag out of reach (pushed off the workspace:
+    the paper's failure B) would let the child loop through refusals until its retries
+    ran out (450 refused primitives in one simulated trial). After ``max_refused``
+    primitives in a row were refused by the workspace check the child is halted and the
+    budget fails, with the context flag ``out_of_reach``.
     """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
@@ -143,17 +150,37 @@ class ActionBudget(_ContextDecorator):
             maximum=1000,
             description="T, actions before the formal lift (Recenter not counted).",
         ),
+        "max_refused": ParamInfo(
+            int,
+            default_value=4,
+            minimum=1,
+            maximum=1000,
+            description="Primitives in a row refused by the workspace check (bag out of reach) that end the child.",
+        ),
     }
 
     def __init__(self, child: py_trees.behaviour.Behaviour, name: str = "", **kwargs: Any) -> None:
         super().__init__(child=child, name=name, **kwargs)
         self.spent = 0
         self.refusals = 0
+        self._first_record = 0
 
     def initialise(self) -> None:
         """Start counting from zero."""
         self.spent = 0
         self.refusals = 0
+        self._first_record = len(self.context.skills.records) if self.context is not None else 0
+
+    def refused_in_a_row(self) -> int:
+        """Primitives the workspace check refused since the last one that was sent, under this budget."""
+        if self.context is None:
+            return 0
+        n = 0
+        for r in reversed(self.context.skills.records[self._first_record :]):
+            if r.outcome is None or r.outcome.status is not OutcomeStatus.REFUSED:
+                break
+            n += 1
+        return n
 
     @property
     def remaining(self) -> int:
@@ -187,6 +214,14 @@ class ActionBudget(_ContextDecorator):
         if self.refusals >= 2 and not _action_running(self.decorated):
             self.feedback_message = f"budget spent ({self.describe()}): halting"
             self._flag()
+            self.stop(Status.FAILURE)
+            yield self
+            return
+        refused = self.refused_in_a_row()
+        if refused >= self.get_input("max_refused") and not _action_running(self.decorated):
+            self.feedback_message = f"{refused} primitives in a row refused by the workspace check: bag out of reach"
+            if self.context is not None:
+                self.context.flags["out_of_reach"] = True
             self.stop(Status.FAILURE)
             yield self
             return

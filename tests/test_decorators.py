@@ -136,3 +136,22 @@ def test_halting_the_guard_cancels_its_recenter():
     ctx.skills.close()
     assert outcome is not None and outcome.status.value == "cancelled"
     assert backend.kinds() == ["Recenter"]
+
+
+def test_budget_ends_the_child_when_the_bag_is_out_of_reach():
+    from autobag_bt.leaves.actions import FoldAction
+
+    edge = {"edge": S.flat_bag(centre=(225, 128), size=(50, 40)).labels}
+    backend = ScriptedBackend(edge, "edge")  # every Fold from the right edge leaves the table: refused
+    # A loop that would go on through refusals, which cost nothing.
+    loop = py_trees.decorators.Retry(name="retry", child=FoldAction(), num_failures=1000)
+    root = budget(15, loop)
+    tree, ctx = setup(root, backend)
+    for _ in range(50):
+        tree.tick()
+        if root.status != Status.RUNNING:
+            break
+    assert root.status == Status.FAILURE
+    assert len(ctx.skills.records) == 4 and backend.executed == []  # max_refused (4) in a row, then halted
+    assert ctx.flags["out_of_reach"] is True and "budget_exhausted" not in ctx.flags
+    assert "out of reach" in root.feedback_message
