@@ -318,8 +318,8 @@ def fold(ctx: SkillContext, p: Fold) -> None:
 def compress(ctx: SkillContext, p: Compress) -> None:
     """Grasp at angle alpha, then k_c times: lift into midair, press down until the bag meets the table, pause.
 
-    "Until contact with the workspace" is read off the wrist: the pull of the hanging bag
-    (weighed at the top of each lift) falls as the table takes its weight; the press goes
+    "Until contact with the workspace" is read off the wrist: the weight of the hanging bag
+    (weighed at the top of each lift) falls as the table takes it; the press goes
     on :data:`COMPRESS_DEPTH` past that point (never below :data:`COMPRESS_LOW`), which
     squeezes the air through the opening, and the last press lets go there.
     """
@@ -327,17 +327,24 @@ def compress(ctx: SkillContext, p: Compress) -> None:
     g = ctx.grippers[arm]
     rot = g.rot
     dt = ctx.scene.model.opt.timestep
+
+    def hanging() -> float:
+        # The weight the wrist carries: the downward pull of the ties. Their net pull (all
+        # directions) stayed at 0.1-0.2 N from the film crumpling under the grasp, so a
+        # bag already on the table was pressed on until the pinch slipped (12 N).
+        return -float(g.tie_vectors()[:, 2].sum()) if g.grasp is not None else 0.0
+
     contacts = []
     for _ in range(p.repetitions):
         ctx.ctl.move({arm: (np.array([xy[0], xy[1], p.lift_height]), rot)}, speed=COMPRESS_SPEED)
         weight = 0.0
         for _ in range(max(1, round(COMPRESS_WEIGH / dt))):
             ctx.ctl.step()
-            weight += g.pull_force() * dt / COMPRESS_WEIGH
+            weight += hanging() * dt / COMPRESS_WEIGH
         load = {"f": weight}
 
         def touched(load: dict[str, float] = load, weight: float = weight) -> bool:
-            load["f"] += (g.pull_force() - load["f"]) * min(1.0, dt / TORQUE_FILTER)
+            load["f"] += (hanging() - load["f"]) * min(1.0, dt / TORQUE_FILTER)
             return load["f"] < COMPRESS_CONTACT * weight
 
         ctx.ctl.move({arm: (np.array([xy[0], xy[1], COMPRESS_LOW]), rot)}, speed=COMPRESS_SPEED, stop=touched)
