@@ -373,6 +373,16 @@ class Gripper:
         """Magnitude (N) of the net pull of the grasped film on the jaws."""
         return float(np.linalg.norm(self.tie_vectors().sum(axis=0)))
 
+    def held_weight(self) -> float:
+        """Weight (N) of film the jaws carry: the ties' downward pull (0 when nothing is held).
+
+        Unlike :meth:`pull_force` it ignores the pull in other directions, which film
+        crumpling under the jaws keeps up even when the table carries the bag.
+        """
+        if self.grasp is None:
+            return 0.0
+        return -float(self.tie_vectors()[:, 2].sum())  # a tie holding film up pulls the gripper with -z
+
     def slip(self, dt: float) -> list[int]:
         """Release every layer pulled harder than the jaws hold; return the layers that slipped.
 

@@ -110,6 +110,9 @@ class MujocoBackend:
         grip: GripParams | None = None,
         video_fps: float | str = 10.0,
     ) -> None:
+        self.video_fps = float(video_fps)
+        if self.video_fps < 0:  # before the scene is built: bad input costs nothing
+            raise ValueError(f"video_fps must be >= 0, got {video_fps!r}")
         self.spec = get_bag(bag)
         if self_collision not in SELF_COLLISION_POLICIES:
             raise ValueError(f"self_collision must be one of {SELF_COLLISION_POLICIES}, got {self_collision!r}")
@@ -136,9 +139,6 @@ class MujocoBackend:
         self._workspace = Workspace()
         self._camera = camera_model(*self.resolution)
         self._renderer: Any = None
-        self.video_fps = float(video_fps)
-        if self.video_fps < 0:
-            raise ValueError(f"video_fps must be >= 0, got {video_fps!r}")
         self._recorder: Any = None
         self._index = 0
         self._calibration: BagCalibration | None = None

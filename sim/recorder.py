@@ -10,9 +10,12 @@ runner's worker thread, the overhead camera renders in the controller's.
 from __future__ import annotations
 
 import threading
+from collections import deque
 
 import mujoco
 import numpy as np
+
+from sim.render import skin_only_option
 
 VIEW_SIZE = (320, 240)
 """Width and height (px) of a motion frame."""
@@ -37,7 +40,7 @@ class MotionRecorder:
         self.model, self.data = model, data
         self.period = 1.0 / float(fps)
         self.max_frames = int(max_frames)
-        self._frames: list[np.ndarray] = []
+        self._frames: deque[np.ndarray] = deque(maxlen=self.max_frames)
         self._next_t = -np.inf
         self._renderer: mujoco.Renderer | None = None
         self._thread: int | None = None
@@ -47,14 +50,7 @@ class MotionRecorder:
         self._camera.distance = VIEW["distance"]
         self._camera.azimuth = VIEW["azimuth"]
         self._camera.elevation = VIEW["elevation"]
-        self._option = mujoco.MjvOption()
-        self._option.flags[mujoco.mjtVisFlag.mjVIS_FLEXSKIN] = True
-        for flag in (
-            mujoco.mjtVisFlag.mjVIS_FLEXEDGE,
-            mujoco.mjtVisFlag.mjVIS_FLEXVERT,
-            mujoco.mjtVisFlag.mjVIS_FLEXFACE,
-        ):
-            self._option.flags[flag] = False
+        self._option = skin_only_option()
 
     def _get_renderer(self) -> mujoco.Renderer:
         me = threading.get_ident()
@@ -70,9 +66,7 @@ class MotionRecorder:
         r.update_scene(self.data, camera=self._camera, scene_option=self._option)
         r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False  # 6-20x slower on CPU
         frame = r.render().copy()
-        self._frames.append(frame)
-        if len(self._frames) > self.max_frames:
-            del self._frames[0]
+        self._frames.append(frame)  # the oldest falls out beyond max_frames
         return frame
 
     def on_step(self) -> None:
@@ -91,7 +85,8 @@ class MotionRecorder:
 
     def drain(self) -> list[np.ndarray]:
         """The frames since the last call, oldest first."""
-        out, self._frames = self._frames, []
+        out = list(self._frames)
+        self._frames.clear()
         return out
 
     def release(self) -> None:

@@ -76,6 +76,19 @@ _NOISE_PAD = 32  # the UV noise is a random crop of one (H + pad, W + pad) bank 
 _DEFAULT_FLEX_RGBA = np.array([0.5, 0.5, 0.5, 1.0], dtype=np.float32)
 
 
+def skin_only_option() -> mujoco.MjvOption:
+    """Visual options that draw the bag as its skin only (no flex edges, vertices or faces)."""
+    option = mujoco.MjvOption()
+    for flag, on in (
+        (mujoco.mjtVisFlag.mjVIS_FLEXSKIN, True),
+        (mujoco.mjtVisFlag.mjVIS_FLEXEDGE, False),
+        (mujoco.mjtVisFlag.mjVIS_FLEXVERT, False),
+        (mujoco.mjtVisFlag.mjVIS_FLEXFACE, False),
+    ):
+        option.flags[flag] = on
+    return option
+
+
 def material_class(name: str) -> SegClass:
     """Class of a bag element from its material name (the naming rule in the module docstring)."""
     if name.startswith(RIM_MATERIAL):
@@ -403,14 +416,7 @@ class SceneRenderer:
         self.material_classes = self._material_classes()
         self._slots = self._slot_classes()
         self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, self.height, self.width)
-        self._option = mujoco.MjvOption()
-        for flag, on in (
-            (mujoco.mjtVisFlag.mjVIS_FLEXSKIN, True),
-            (mujoco.mjtVisFlag.mjVIS_FLEXEDGE, False),
-            (mujoco.mjtVisFlag.mjVIS_FLEXVERT, False),
-            (mujoco.mjtVisFlag.mjVIS_FLEXFACE, False),
-        ):
-            self._option.flags[flag] = on
+        self._option = skin_only_option()
         self._flags = self._renderer.scene.flags.copy()
         self._flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         self._dark_flags = self._flags.copy()

@@ -327,24 +327,20 @@ def compress(ctx: SkillContext, p: Compress) -> None:
     g = ctx.grippers[arm]
     rot = g.rot
     dt = ctx.scene.model.opt.timestep
-
-    def hanging() -> float:
-        # The weight the wrist carries: the downward pull of the ties. Their net pull (all
-        # directions) stayed at 0.1-0.2 N from the film crumpling under the grasp, so a
-        # bag already on the table was pressed on until the pinch slipped (12 N).
-        return -float(g.tie_vectors()[:, 2].sum()) if g.grasp is not None else 0.0
-
+    # The weight the wrist carries, not the ties' net pull: that stayed at 0.1-0.2 N from
+    # the film crumpling under the grasp, so a bag already on the table was pressed on
+    # until the pinch slipped (12 N).
     contacts = []
     for _ in range(p.repetitions):
         ctx.ctl.move({arm: (np.array([xy[0], xy[1], p.lift_height]), rot)}, speed=COMPRESS_SPEED)
         weight = 0.0
         for _ in range(max(1, round(COMPRESS_WEIGH / dt))):
             ctx.ctl.step()
-            weight += hanging() * dt / COMPRESS_WEIGH
+            weight += g.held_weight() * dt / COMPRESS_WEIGH
         load = {"f": weight}
 
         def touched(load: dict[str, float] = load, weight: float = weight) -> bool:
-            load["f"] += (hanging() - load["f"]) * min(1.0, dt / TORQUE_FILTER)
+            load["f"] += (g.held_weight() - load["f"]) * min(1.0, dt / TORQUE_FILTER)
             return load["f"] < COMPRESS_CONTACT * weight
 
         ctx.ctl.move({arm: (np.array([xy[0], xy[1], COMPRESS_LOW]), rot)}, speed=COMPRESS_SPEED, stop=touched)
