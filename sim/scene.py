@@ -280,6 +280,31 @@ class Scene:
         """``(K, 3)`` positions of the objects' centres."""
         return self.data.xpos[self.object_body].copy()
 
+    def object_film_force(self, index: int) -> float:
+        """Magnitude (N) of the net force the bag's film exerts on object ``index`` now.
+
+        The vector sum over the object's contacts with the flex, in world coordinates:
+        what a force/torque sensor between the jaws and the object would read, less the
+        object's own weight.
+        """
+        m, d = self.model, self.data
+        geoms = self.object_geoms[index]
+        total = np.zeros(3)
+        f6 = np.zeros(6)
+        for k in range(d.ncon):
+            c = d.contact[k]
+            if c.flex[0] < 0 and c.flex[1] < 0:
+                continue
+            if c.geom[0] in geoms:
+                sign = -1.0
+            elif c.geom[1] in geoms:
+                sign = 1.0
+            else:
+                continue
+            mujoco.mj_contactForce(m, d, k, f6)
+            total += sign * (c.frame.reshape(3, 3).T @ f6[:3])
+        return float(np.linalg.norm(total))
+
 
 def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
     """Compile the work cell for a bag.

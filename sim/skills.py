@@ -23,6 +23,7 @@ Conventions shared by all primitives:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -90,6 +91,17 @@ COMPRESS_CONTACT = 0.4
 """The bag meets the table when the wrist's pull falls below this share of its hanging weight."""
 COMPRESS_DEPTH = 0.05
 """How far (m) Compress presses on past the contact."""
+INSERT_SPEED = 0.3
+"""Speed (m/s) at which an object is lowered into the opening."""
+INSERT_RESIST = 15.0
+"""Push (N) of the film on an object being lowered at which it is let go where it is.
+
+A held object is driven like the grippers, so film that will not give (a crumpled top
+over the mouth, the walls of a standing bag) is stretched by whatever force the descent
+needs; the walls then buckle and the stored energy throws the 10 g bag (tier-1 seed 2:
+37 N, the bag on the floor). Entering an open bag it peaks at 12 N (20 ms low-pass)."""
+RESIST_FILTER = 0.02
+"""Time constant (s) of the low-pass on the film's push on a lowered object."""
 SELF_COLLISION_PHASES = frozenset({"Compress", "Flip", "Dilate", "PinPull", "InsertObjects", "Lift", "settle"})
 """Primitives (and the reset's settling) during which, under the ``auto`` policy, the
 film collides with itself: whenever the opening or the layers' order matters."""
@@ -153,10 +165,17 @@ class SkillContext:
 
     # -------------------------------------------------------------- motions
 
-    def go(self, arm: str, pos: np.ndarray, rot: np.ndarray | None = None, speed: float = FREE_SPEED) -> None:
-        """Move one gripper."""
+    def go(
+        self,
+        arm: str,
+        pos: np.ndarray,
+        rot: np.ndarray | None = None,
+        speed: float = FREE_SPEED,
+        stop: Callable[[], bool] | None = None,
+    ) -> None:
+        """Move one gripper (until ``stop()`` is true, if given)."""
         g = self.grippers[arm]
-        self.ctl.move({arm: (np.asarray(pos, float), g.rot if rot is None else rot)}, speed=speed)
+        self.ctl.move({arm: (np.asarray(pos, float), g.rot if rot is None else rot)}, speed=speed, stop=stop)
 
     def approach(self, targets: dict[str, Pose]) -> None:
         """Fly grippers to above their targets (at the bag's clearance), then descend onto them."""
@@ -520,8 +539,27 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
     ctx.ctl.wait(0.3)
 
 
+class _ResistanceWatch:
+    """Stop condition for lowering object ``index``: the film's push on it over :data:`INSERT_RESIST`."""
+
+    def __init__(self, scene: Scene, index: int, dt: float) -> None:
+        self.scene, self.index = scene, index
+        self.gain = min(1.0, dt / RESIST_FILTER)
+        self.value = 0.0
+        self.peak = 0.0
+
+    def __call__(self) -> bool:
+        self.value += (self.scene.object_film_force(self.index) - self.value) * self.gain
+        self.peak = max(self.peak, self.value)
+        return self.value > INSERT_RESIST
+
+
 def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
-    """Grasp each object at its known pose and release it above its target point."""
+    """Grasp each object at its known pose and lower it into the opening at its target point.
+
+    Each is let go with its bottom at ``release_height``, or earlier where the film pushes
+    back with more than :data:`INSERT_RESIST` (see there).
+    """
     sc = ctx.scene
     placed = []
     for i, target in enumerate(p.targets[: len(sc.object_body)]):
@@ -545,7 +583,12 @@ def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
         m = sc.model
         coarse, m.opt.timestep = m.opt.timestep, DROP_TIMESTEP
         try:
-            ctx.go(arm, np.array([txy[0], txy[1], release_tcp]), speed=0.3)
+            resisted = _ResistanceWatch(ctx.scene, i, m.opt.timestep)
+            ctx.go(arm, np.array([txy[0], txy[1], release_tcp]), speed=INSERT_SPEED, stop=resisted)
+            ctx.data.setdefault("release_bottom_m", []).append(
+                round(float(g.pos[2]) - OBJECT_HEIGHT + OBJECT_GRASP_DEPTH, 3)
+            )
+            ctx.data.setdefault("peak_resistance_n", []).append(round(resisted.peak, 2))
             ctx.ctl.must_hold.discard(arm)
             g.open()
             ctx.ctl.wait(0.8)

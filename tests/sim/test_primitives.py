@@ -13,6 +13,7 @@ from autobag_bt.perception import SegClass, Segmentation
 from autobag_bt.primitives import Arm
 from sim.demo import demo_primitive, hold_handles, opening_axes
 from sim.metrics import self_intersections
+from sim.skills import INSERT_RESIST
 from tests.sim.conftest import run
 
 pytestmark = pytest.mark.sim
@@ -116,6 +117,19 @@ def test_object_dropped_into_an_open_bag_stays_in_when_lifted(backend):
     assert out.status is OutcomeStatus.DONE, out.message
     assert backend.bag_lifted()
     assert backend.objects_in_bag() == 1
+
+
+def test_object_pushed_into_film_that_will_not_give_is_let_go_there(backend):
+    # Tier-1 seed 1 stands with its top crumpled shut: a bottle driven on to the release
+    # height stretched the film to 24 N and the walls, buckling, threw the bag (10 m/s).
+    backend.reset(seed=1, tier=1)
+    c, _, _ = opening_axes(backend)
+    p = demo_primitive(backend, "InsertObjects")
+    p = type(p)(targets=(backend.camera.table_to_pixel(c),))
+    out = run(backend, p)
+    assert out.status is OutcomeStatus.DONE, out.message
+    assert out.data["peak_resistance_n"][0] >= INSERT_RESIST
+    assert out.data["release_bottom_m"][0] > p.release_height + 0.01, out.data["release_bottom_m"]
 
 
 def test_dilate_whose_fingers_stop_at_once_still_withdraws_cleanly(backend):
