@@ -50,6 +50,10 @@ from sim.scene import OBJECT_HEIGHT, WRIST_OFFSET, Scene
 
 GRASP_Z = 0.003
 """TCP height (m) of a grasp at table height: fingertips on the table top."""
+SURFACE_RADIUS = 0.02
+"""Radius (m) around a pixel's table point over which the film's height is read."""
+HANDLE_GRASP_DEPTH = 0.03
+"""How far (m) below the film's top Pin-Pull's jaws close on a handle standing off the table."""
 FREE_SPEED = 1.0
 """Speed (m/s) of moves with nothing held."""
 CARRY_SPEED = 0.4
@@ -189,17 +193,30 @@ class SkillContext:
         self.ctl.move(above, speed=FREE_SPEED)
         self.ctl.move(targets, speed=0.4)
 
-    def grasp(self, arms: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, int]:
-        """Approach table-height grasps and close; raise :class:`MissedGraspError` on an empty grasp.
+    def surface_height(self, xy: np.ndarray, radius: float = SURFACE_RADIUS) -> float:
+        """Height (m) of the film's top within ``radius`` of ``xy`` (0 where there is none).
+
+        What a depth camera over the table reads at that pixel.
+        """
+        x = self.scene.positions
+        near = np.linalg.norm(x[:, :2] - xy, axis=1) < radius
+        return float(x[near, 2].max()) if near.any() else 0.0
+
+    def grasp(
+        self, arms: dict[str, tuple[np.ndarray, np.ndarray]], heights: dict[str, float] | None = None
+    ) -> dict[str, int]:
+        """Approach grasps and close; raise :class:`MissedGraspError` on an empty grasp.
 
         Args:
             arms: ``{arm: (xy, rotation)}``.
+            heights: TCP height (m) per arm; table height (:data:`GRASP_Z`) where not given.
 
         Returns:
             Tied vertices per arm.
 
         """
-        targets = {a: (np.array([xy[0], xy[1], GRASP_Z]), r) for a, (xy, r) in arms.items()}
+        heights = heights or {}
+        targets = {a: (np.array([xy[0], xy[1], heights.get(a, GRASP_Z)]), r) for a, (xy, r) in arms.items()}
         for a in arms:
             self.grippers[a].set_finger_contacts(False)
         self.approach(targets)
@@ -510,10 +527,14 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
         ctx.data["pinned_vertices"] = int(under.sum())
     try:
         heading = ctx.outward(pull_xy)
-        ctx.grasp({pull_arm: (pull_xy, tool_frame(heading))})
+        # At table height, as in the paper, where the film lies there; a handle standing up
+        # (the sim's film is stiffer than real film, so a standing bag's handles do not flop
+        # onto the table) is grasped where it is, as a depth camera would place the jaws.
+        grasp_z = max(GRASP_Z, ctx.surface_height(pull_xy) - HANDLE_GRASP_DEPTH)
+        ctx.grasp({pull_arm: (pull_xy, tool_frame(heading))}, heights={pull_arm: grasp_z})
         g = ctx.grippers[pull_arm]
         layers0 = g.grasp.n_layers if g.grasp else 0
-        top = np.array([*pull_xy, p.height])
+        top = np.array([*pull_xy, grasp_z + p.height])
         reason = {"why": "height"}
 
         def over_limit() -> bool:
@@ -525,6 +546,7 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
             return False
 
         ctx.ctl.move({pull_arm: (top, g.rot)}, speed=PULL_SPEED, stop=over_limit)
+        ctx.data["pull_grasp_z_m"] = round(grasp_z, 4)
         ctx.data["pull_height_m"] = round(float(g.pos[2]), 4)
         ctx.data["pull_stopped_on"] = reason["why"]
         ctx.data["pull_peak_torque_nm"] = round(float(reason.get("tau", 0.0)), 4)
@@ -606,10 +628,13 @@ def lift(ctx: SkillContext, p: Lift) -> None:
         raise MissedGraspError("Lift: neither gripper holds the bag")
     for a in holding:
         ctx.ctl.must_hold.add(a)
+    # To ``height``, or level with the highest holding gripper if that is higher already
+    # (a handle grasped standing up and pulled): a Lift never lowers the bag.
+    z = max(p.height, *(float(ctx.grippers[a].pos[2]) for a in holding))
     targets = {}
     for a in holding:
         g = ctx.grippers[a]
-        targets[a] = (np.array([g.pos[0], g.pos[1], p.height]), g.rot)
+        targets[a] = (np.array([g.pos[0], g.pos[1], z]), g.rot)
     ctx.ctl.move(targets, speed=LIFT_SPEED)
     ctx.ctl.wait(1.0)
     ctx.data["holding"] = holding

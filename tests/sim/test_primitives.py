@@ -78,6 +78,18 @@ def test_lifting_both_handles_lifts_the_whole_bag(backend):
     assert backend.bag_lifted()
 
 
+def test_pin_pull_grasps_a_standing_handle_where_it_stands(backend):
+    # A tier-1 bag stands with its handles up in the air (the sim's film is stiffer than
+    # real film): a table-height grasp under a handle closed on nothing or on the wall.
+    backend.reset(seed=0, tier=1)
+    handles = backend.scene.mesh.labels == SegClass.HANDLE
+    out = run(backend, demo_primitive(backend, "PinPull", pull_arm=Arm.LEFT))
+    assert out.status is OutcomeStatus.DONE, out.message
+    assert out.data["pull_grasp_z_m"] > 0.1
+    g = backend.grippers["left"].grasp
+    assert g is not None and handles[g.vertices].any()
+
+
 def test_object_dropped_into_an_open_bag_stays_in_when_lifted(backend):
     backend.reset(seed=0, tier=2)  # any settled start: the bag is then set to its open rest shape
     sc = backend.scene
