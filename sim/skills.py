@@ -46,6 +46,7 @@ from autobag_bt.primitives import (
 from sim import metrics
 from sim.arms import HOME, OBJECT_GRASP_DEPTH, Gripper, rotation, tool_frame
 from sim.control import Controller, GraspLostError, PlanningError, Pose
+from sim.filters import LowPass
 from sim.scene import OBJECT_HEIGHT, WRIST_OFFSET, Scene
 
 GRASP_Z = 0.003
@@ -373,11 +374,10 @@ def compress(ctx: SkillContext, p: Compress) -> None:
         for _ in range(max(1, round(COMPRESS_WEIGH / dt))):
             ctx.ctl.step()
             weight += g.held_weight() * dt / COMPRESS_WEIGH
-        load = {"f": weight}
+        load = LowPass(TORQUE_FILTER, weight)
 
-        def touched(load: dict[str, float] = load, weight: float = weight) -> bool:
-            load["f"] += (g.held_weight() - load["f"]) * min(1.0, dt / TORQUE_FILTER)
-            return load["f"] < COMPRESS_CONTACT * weight
+        def touched(load: LowPass[float] = load, weight: float = weight) -> bool:
+            return load.update(g.held_weight(), dt) < COMPRESS_CONTACT * weight
 
         ctx.ctl.move({arm: (np.array([xy[0], xy[1], COMPRESS_LOW]), rot)}, speed=COMPRESS_SPEED, stop=touched)
         contacts.append(round(float(g.pos[2]), 3))
@@ -458,7 +458,7 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
     start = {a: targets[a][0].copy() for a in targets}
     # Tare the wrist sensors: the torque limit applies to what the spread adds.
     tare = {a: ctx.grippers[a].finger_wrench()[1] for a in targets}
-    smooth = {a: np.zeros(3) for a in targets}
+    smooth = {a: LowPass(TORQUE_FILTER, np.zeros(3)) for a in targets}
     moved = {"left": 0.0, "right": 0.0}
     stopped = {"left": "", "right": ""}
     peak = {"left": 0.0, "right": 0.0}
@@ -470,8 +470,7 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
                 continue
             _, tq = ctx.grippers[a].finger_wrench()
             # A wrist F/T sensor is low-pass filtered (here 50 ms); contacts chatter step to step.
-            smooth[a] += (tq - tare[a] - smooth[a]) * min(1.0, dt / TORQUE_FILTER)
-            tau = float(np.linalg.norm(smooth[a]))
+            tau = float(np.linalg.norm(smooth[a].update(tq - tare[a], dt)))
             peak[a] = max(peak[a], tau)
             if tau >= p.torque_limit:
                 stopped[a] = "torque"
@@ -565,15 +564,14 @@ class _ResistanceWatch:
     """Stop condition for lowering object ``index``: the film's push on it over :data:`INSERT_RESIST`."""
 
     def __init__(self, scene: Scene, index: int, dt: float) -> None:
-        self.scene, self.index = scene, index
-        self.gain = min(1.0, dt / RESIST_FILTER)
-        self.value = 0.0
+        self.scene, self.index, self.dt = scene, index, dt
+        self.push = LowPass(RESIST_FILTER, 0.0)
         self.peak = 0.0
 
     def __call__(self) -> bool:
-        self.value += (self.scene.object_film_force(self.index) - self.value) * self.gain
-        self.peak = max(self.peak, self.value)
-        return self.value > INSERT_RESIST
+        f = self.push.update(self.scene.object_film_force(self.index), self.dt)
+        self.peak = max(self.peak, f)
+        return f > INSERT_RESIST
 
 
 def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
