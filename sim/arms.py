@@ -234,26 +234,8 @@ class Gripper:
             ``(force, torque)``, each ``(3,)``, N and N m: what a wrist force/torque sensor reads.
 
         """
-        m, d = self.scene.model, self.scene.data
-        fingers = self.scene.fingers[self.name]
-        force = np.zeros(3)
-        torque = np.zeros(3)
-        if d.ncon == 0:
-            return force, torque
-        geoms = d.contact.geom[: d.ncon]
-        hit = np.isin(geoms, fingers)
-        rows = np.flatnonzero(hit.any(axis=1))
-        w = self.actual_pos + self.actual_rot[:, 2] * WRIST_OFFSET
-        f6 = np.zeros(6)
-        for i in rows:
-            mujoco.mj_contactForce(m, d, int(i), f6)
-            c = d.contact[int(i)]
-            fw = c.frame.reshape(3, 3).T @ f6[:3]
-            if hit[i, 0]:  # the force acts on geom 2 from geom 1: flip for a finger that is geom 1
-                fw = -fw
-            force += fw
-            torque += np.cross(c.pos - w, fw)
-        return force, torque
+        wrist = self.actual_pos + self.actual_rot[:, 2] * WRIST_OFFSET
+        return self.scene.contact_wrench(self.scene.fingers[self.name], about=wrist)
 
     # ------------------------------------------------------------ grasping
 

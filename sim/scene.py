@@ -280,30 +280,50 @@ class Scene:
         """``(K, 3)`` positions of the objects' centres."""
         return self.data.xpos[self.object_body].copy()
 
+    def contact_wrench(
+        self, geoms: tuple[int, ...], about: np.ndarray | None = None, *, film_only: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Total contact force on ``geoms`` and its torque about a point (world frame).
+
+        What a force/torque sensor carrying those geoms reads.
+
+        Args:
+            geoms: Geom ids of one body (a gripper's fingers, an object).
+            about: Point (m) the torque is taken about; ``None`` leaves the torque zero.
+            film_only: Count only contacts with the bag's flex.
+
+        Returns:
+            ``(force, torque)``, each ``(3,)``, N and N m.
+
+        """
+        m, d = self.model, self.data
+        force = np.zeros(3)
+        torque = np.zeros(3)
+        if d.ncon == 0:
+            return force, torque
+        hit = np.isin(d.contact.geom[: d.ncon], geoms)
+        use = hit.any(axis=1)
+        if film_only:
+            use &= (d.contact.flex[: d.ncon] >= 0).any(axis=1)
+        f6 = np.zeros(6)
+        for i in np.flatnonzero(use):
+            mujoco.mj_contactForce(m, d, int(i), f6)
+            c = d.contact[int(i)]
+            fw = c.frame.reshape(3, 3).T @ f6[:3]
+            if hit[i, 0]:  # the force acts on geom 2 from geom 1: flip where ours is geom 1
+                fw = -fw
+            force += fw
+            if about is not None:
+                torque += np.cross(c.pos - about, fw)
+        return force, torque
+
     def object_film_force(self, index: int) -> float:
         """Magnitude (N) of the net force the bag's film exerts on object ``index`` now.
 
-        The vector sum over the object's contacts with the flex, in world coordinates:
-        what a force/torque sensor between the jaws and the object would read, less the
+        What a force/torque sensor between the jaws and the object would read, less the
         object's own weight.
         """
-        m, d = self.model, self.data
-        geoms = self.object_geoms[index]
-        total = np.zeros(3)
-        f6 = np.zeros(6)
-        for k in range(d.ncon):
-            c = d.contact[k]
-            if c.flex[0] < 0 and c.flex[1] < 0:
-                continue
-            if c.geom[0] in geoms:
-                sign = -1.0
-            elif c.geom[1] in geoms:
-                sign = 1.0
-            else:
-                continue
-            mujoco.mj_contactForce(m, d, k, f6)
-            total += sign * (c.frame.reshape(3, 3).T @ f6[:3])
-        return float(np.linalg.norm(total))
+        return float(np.linalg.norm(self.contact_wrench(self.object_geoms[index], film_only=True)[0]))
 
 
 def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:

@@ -147,10 +147,7 @@ class SkillContext:
 
     def clearance(self, xy: np.ndarray, radius: float = 0.08) -> float:
         """Height (m) above which the gripper is clear of the bag near ``xy``."""
-        x = self.scene.positions
-        near = np.linalg.norm(x[:, :2] - xy, axis=1) < radius
-        top = float(x[near, 2].max()) if near.any() else 0.0
-        return max(0.12, top + 0.06)
+        return max(0.12, self.surface_height(xy, radius) + 0.06)
 
     def outward(self, xy: np.ndarray) -> float:
         """Heading (rad) pointing from the bag's centre through ``xy``."""
