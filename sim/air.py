@@ -144,12 +144,17 @@ class FrictionParams:
         relax_time: Time (s) in which friction stops a sliding vertex when the Coulomb
             limit allows (the stiffness of this "static" friction; >= 2 steps).
         band: Height (m) above the flex radius within which a vertex touches the table.
+        share_weight: Normal load of the touching vertices: ``True`` shares the bag's weight
+            that the grippers do not carry among them (the walls of a standing bag rest on
+            its bottom, the upper layer of a lying bag on the lower); ``False`` gives each
+            only its own weight, which for a standing bag is about a tenth of ``m g``.
 
     """
 
     mu: float = 0.6
     relax_time: float = 0.02
     band: float = 0.0015
+    share_weight: bool = False
 
 
 class TableFriction:
@@ -216,8 +221,18 @@ class TableFriction:
                 load[under] += mass * 9.81 / under.sum()
         self.load = load
 
-    def forces(self, x: np.ndarray, v: np.ndarray, gravity: float = 9.81) -> np.ndarray:
-        """Tangential friction forces on every vertex for this step."""
+    def forces(self, x: np.ndarray, v: np.ndarray, gravity: float = 9.81, held: float = 0.0) -> np.ndarray:
+        """Tangential friction forces on every vertex for this step.
+
+        Args:
+            x: ``(N, 3)`` vertex positions.
+            v: ``(N, 3)`` vertex velocities.
+            gravity: Gravitational acceleration (m/s^2).
+            held: Weight (N) of film the grippers carry, from their ties' pull (with
+                :attr:`FrictionParams.share_weight`, the rest of the bag's weight, between
+                none and all of it, rests on the touching vertices).
+
+        """
         f = np.zeros_like(x)
         on = self.touching(x)
         if not on.any():
@@ -233,4 +248,20 @@ class TableFriction:
         viscous = self.vertex_mass / p.relax_time * speed
         mag = np.minimum(viscous, p.mu * normal)
         f[on, :2] = -vt * (mag / np.maximum(speed, 1e-9))[:, None]
+        if p.share_weight:
+            # The rest of the bag's weight (less what the grippers carry) reaches the table
+            # through the touching vertices too: the walls of a standing bag rest on its
+            # bottom. That load moves with the film it carries, so its friction acts on the
+            # touching vertices' common motion (stopping it in relax_time at most, as for
+            # the mass carried); per vertex, a force that large would make them chatter.
+            weight = self.vertex_mass * len(x) * gravity
+            # The ties' pull also carries the film's inertia while the grippers swing it; no
+            # more than the bag's weight can rest on the table however they pull.
+            extra = weight - min(max(held, 0.0), weight) - len(vt) * self.vertex_mass * gravity
+            if extra > 0.0:
+                mean = vt.mean(axis=0)
+                s = float(np.linalg.norm(mean))
+                if s > 1e-9:
+                    total = min(extra / gravity / p.relax_time * s, p.mu * extra)
+                    f[on, :2] -= mean / s * (total / len(vt))
         return f

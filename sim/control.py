@@ -148,7 +148,10 @@ class Controller:
         x, v = sc.positions, sc.velocities
         ob = sc.object_body
         self.friction.object_loads(x, d.xpos[ob], d.xmat[ob][:, [2, 5, 8]], OBJECT_HEIGHT, OBJECT_MASS)
-        f = self.air.forces(x, v, m.opt.timestep) + self.friction.forces(x, v)
+        held = 0.0
+        if self.friction.params.share_weight:
+            held = sum(g.held_weight() for g in self.grippers.values() if g.grasp is not None)
+        f = self.air.forces(x, v, m.opt.timestep) + self.friction.forces(x, v, held=held)
         if self.field is not None:
             f = f + self.field(x, v)
         d.qfrc_applied[sc.vert_dof] = f
