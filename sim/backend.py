@@ -37,6 +37,10 @@ SELF_COLLISION_POLICIES = ("auto", "always", "never")
 """``auto``: self-collision only in :data:`sim.skills.SELF_COLLISION_PHASES`."""
 TIERS = (1, 2, 3)
 """The paper's initial-state tiers (Experiments, Protocol)."""
+FRICTION_MODELS = {"own": FrictionParams(), "shared": FrictionParams(share_weight=True)}
+"""Named table-friction models (``--option friction=NAME``): ``own``, the default, caps each
+touching vertex at ``mu`` times its own weight; ``shared`` adds the rest of the bag's weight
+(see :class:`sim.air.FrictionParams`)."""
 CONTACT_TIMESTEP = 5e-3
 """Physics step (s) of primitives whose fingers push or press the film."""
 CONTACT_PHASES = frozenset({"Dilate"})
@@ -83,7 +87,7 @@ class MujocoBackend:
         realtime: Pace the simulation to the wall clock.
         tier: Initial-state tier (1, 2, 3); None draws one from the seed.
         air: Air model parameters.
-        friction: Table friction parameters.
+        friction: Table friction parameters, or the name of one of :data:`FRICTION_MODELS`.
         grip: Grasp parameters.
         video_fps: Frames per second of simulated time of the motion video
             (:meth:`motion_frames`, a three-quarter view of the cell while primitives
@@ -91,7 +95,7 @@ class MujocoBackend:
 
     Raises:
         UnknownBagError: For an unknown bag name (the message lists the known ones).
-        ValueError: For an unknown self-collision policy or tier.
+        ValueError: For an unknown self-collision policy, tier or friction model.
 
     """
 
@@ -106,7 +110,7 @@ class MujocoBackend:
         realtime: bool | str = False,
         tier: int | str | None = None,
         air: AirParams | None = None,
-        friction: FrictionParams | None = None,
+        friction: FrictionParams | str | None = None,
         grip: GripParams | None = None,
         video_fps: float | str = 10.0,
     ) -> None:
@@ -114,6 +118,10 @@ class MujocoBackend:
         if self.video_fps < 0:  # before the scene is built: bad input costs nothing
             raise ValueError(f"video_fps must be >= 0, got {video_fps!r}")
         self.spec = get_bag(bag)
+        if isinstance(friction, str):
+            if friction not in FRICTION_MODELS:
+                raise ValueError(f"friction must be one of {tuple(FRICTION_MODELS)}, got {friction!r}")
+            friction = FRICTION_MODELS[friction]
         if self_collision not in SELF_COLLISION_POLICIES:
             raise ValueError(f"self_collision must be one of {SELF_COLLISION_POLICIES}, got {self_collision!r}")
         self.self_collision = self_collision

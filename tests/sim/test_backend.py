@@ -163,3 +163,13 @@ def test_no_motion_frames_when_the_video_is_off():
         b.close()
     with pytest.raises(ValueError, match="video_fps"):
         MujocoBackend(bag="train1", video_fps=-1)
+
+
+def test_table_friction_is_chosen_by_name_as_the_cli_option_passes_it():
+    b = load_backend("mujoco", bag="train1", friction="shared", video_fps="0")
+    try:
+        assert b.friction.params.share_weight
+    finally:
+        b.close()
+    with pytest.raises(ValueError, match=r"friction must be one of \('own', 'shared'\), got 'coulomb'"):
+        load_backend("mujoco", bag="train1", friction="coulomb")
