@@ -84,10 +84,26 @@ class Summary:
     Attributes:
         trials: Every trial's ``result.json`` content (plus ``wall_s``), in finishing order.
         expected: Trials planned.
+        setup: What the sweep ran (tree, backend, perception, tree parameter overrides,
+            backend options, tiers, seeds, jobs), so a summary says which variant it measured.
     """
 
     trials: list[dict[str, Any]] = field(default_factory=list)
     expected: int = 0
+    setup: dict[str, Any] = field(default_factory=dict)
+
+    def setup_line(self) -> str:
+        """:attr:`setup` as one Markdown line (empty without a setup)."""
+        if not self.setup:
+            return ""
+        st = self.setup
+        sets = ", ".join(f"`{k}={v}`" for k, v in st.get("parameters", {}).items()) or "none"
+        opts = ", ".join(f"`{k}={v}`" for k, v in st.get("backend_options", {}).items()) or "none"
+        return (
+            f"Tree `{st.get('tree')}`, backend `{st.get('backend')}`, perception `{st.get('perception')}`; "
+            f"tree overrides {sets}; backend options {opts}; tiers {st.get('tiers')}, "
+            f"seeds {st.get('seeds')}, {st.get('jobs')} at a time.\n\n"
+        )
 
     @property
     def errors(self) -> int:
@@ -172,6 +188,7 @@ class Summary:
             json.dumps(
                 {
                     "expected": self.expected,
+                    "setup": self.setup,
                     "rows": self.rows(),
                     "primitives": self.primitive_rows(),
                     "trials": self.trials,
@@ -181,7 +198,7 @@ class Summary:
             )
         )
         (out / "summary.md").write_text(
-            f"# Evaluation ({len(self.trials)}/{self.expected} trials)\n\n{self.markdown()}"
+            f"# Evaluation ({len(self.trials)}/{self.expected} trials)\n\n{self.setup_line()}{self.markdown()}"
         )
 
 
@@ -210,6 +227,7 @@ def evaluate(
     Raises:
         TrialSetupError: If the first trial's set-up is rejected (bad tree, backend, ...).
     """
+    tiers, seeds = list(tiers), list(seeds)  # each is walked more than once
     configs = [
         dataclasses.replace(
             base,
@@ -220,7 +238,19 @@ def evaluate(
         for tier in tiers
         for seed in seeds
     ]
-    summary = Summary(expected=len(configs))
+    summary = Summary(
+        expected=len(configs),
+        setup={
+            "tree": base.tree,
+            "backend": base.backend,
+            "perception": base.perception,
+            "parameters": dict(base.parameters),
+            "backend_options": {k: v for k, v in base.backend_options.items() if k != "tier"},
+            "tiers": tiers,
+            "seeds": seeds,
+            "jobs": jobs,
+        },
+    )
     t0 = time.time()
 
     def record(trial: dict[str, Any]) -> None:

@@ -169,3 +169,24 @@ def test_evaluate_summarises_tiers_in_the_papers_terms(tmp_path, scripted_backen
     assert set(prims) == set(kinds) and sum(r["sent"] for r in prims.values()) == 4 * len(kinds)
     assert all(r["sent"] == r["done"] for r in prims.values())
     assert "| primitive | sent | done |" in (out / "summary.md").read_text()
+
+
+def test_evaluate_summary_says_which_variant_it_measured(tmp_path, scripted_backend):
+    out = tmp_path / "eval"
+    args = ["evaluate", TREE, "--backend", "scripted", "--perception", "oracle", "--tiers", "1", "--seeds", "1"]
+    rc = main([*args, "--jobs", "1", "--option", "friction=shared", "--out", str(out)])
+    assert rc == 0
+    setup = json.loads((out / "summary.json").read_text())["setup"]
+    assert setup == {
+        "tree": TREE,
+        "backend": "scripted",
+        "perception": "oracle",
+        "parameters": {},
+        "backend_options": {"friction": "shared"},  # the tier is per trial, in the rows
+        "tiers": [1],
+        "seeds": [0],
+        "jobs": 1,
+    }
+    assert scripted_backend[0].options["friction"] == "shared"
+    md = (out / "summary.md").read_text()
+    assert f"Tree `{TREE}`" in md and "backend options `friction=shared`" in md
