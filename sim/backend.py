@@ -92,10 +92,14 @@ class MujocoBackend:
         video_fps: Frames per second of simulated time of the motion video
             (:meth:`motion_frames`, a three-quarter view of the cell while primitives
             run); 0 records none. Costs ~3-5 ms a frame on CPU.
+        handle_thickness: Film thickness (m) of the handles, overriding the bag's
+            :attr:`~sim.bag.BagSpec.handle_thickness` (``--option handle_thickness=2e-5``:
+            handles of real film, a flex of their own).
 
     Raises:
         UnknownBagError: For an unknown bag name (the message lists the known ones).
-        ValueError: For an unknown self-collision policy, tier or friction model.
+        ValueError: For an unknown self-collision policy, tier or friction model, or a
+            handle thickness that is not a positive number.
 
     """
 
@@ -113,11 +117,17 @@ class MujocoBackend:
         friction: FrictionParams | str | None = None,
         grip: GripParams | None = None,
         video_fps: float | str = 10.0,
+        handle_thickness: float | str | None = None,
     ) -> None:
         self.video_fps = float(video_fps)
         if self.video_fps < 0:  # before the scene is built: bad input costs nothing
             raise ValueError(f"video_fps must be >= 0, got {video_fps!r}")
         self.spec = get_bag(bag)
+        if handle_thickness is not None:
+            try:
+                self.spec = self.spec.with_film(handle_thickness=float(handle_thickness))
+            except ValueError as e:  # not a number, or not > 0
+                raise ValueError(f"handle_thickness must be a thickness in m > 0, got {handle_thickness!r}") from e
         if isinstance(friction, str):
             if friction not in FRICTION_MODELS:
                 raise ValueError(f"friction must be one of {tuple(FRICTION_MODELS)}, got {friction!r}")
@@ -435,14 +445,20 @@ class MujocoBackend:
 
             w, h = self.resolution
             self._renderer = SceneRenderer(
-                self.scene.model, self.scene.data, "overhead", w, h, seed=getattr(self, "_render_seed", 0)
+                self.scene.model,
+                self.scene.data,
+                "overhead",
+                w,
+                h,
+                flex=self.scene.flex_names,
+                seed=getattr(self, "_render_seed", 0),
             )
         return self._renderer
 
     def _set_phase(self, phase: str) -> None:
         m = self.scene.model
         on = self.self_collision == "always" or (self.self_collision == "auto" and phase in SELF_COLLISION_PHASES)
-        m.flex_selfcollide[self.scene.flex] = _SELFCOLLIDE_ON if on else 0
+        m.flex_selfcollide[list(self.scene.flexes)] = _SELFCOLLIDE_ON if on else 0
         # InsertObjects refines the step itself around each drop (sim.skills.DROP_TIMESTEP).
         if phase == Lift.kind and self.objects_in_bag() > 0 or phase in CONTACT_PHASES:
             m.opt.timestep = CONTACT_TIMESTEP

@@ -64,6 +64,11 @@ class BagSpec:
         young: Young's modulus (Pa).
         poisson: Poisson's ratio.
         thickness: Shell thickness used by the elasticity (m).
+        handle_thickness: Shell thickness of the handles (m), or ``None`` for the body's
+            ``thickness``. When set, :mod:`sim.scene` makes the handles a second flex tied to
+            the rim (MuJoCo's elasticity is per flex): handles of the real 20 um film give
+            way under a pushing object, where body-thickness handles (~15x stiffer in
+            bending) shove the whole 10 g bag (``docs/sim.md``).
         damping: Rayleigh damping of the elasticity (s).
         yield_strain: Plastic yield strains (stretching, bending); 0 is purely elastic.
         radius: Collision radius of the shell (m).
@@ -88,6 +93,7 @@ class BagSpec:
     young: float = 2e8
     poisson: float = 0.3
     thickness: float = 5e-5
+    handle_thickness: float | None = None
     damping: float = 2e-4
     yield_strain: tuple[float, float] = (0.0, 1e-3)
     radius: float = 0.002
@@ -102,6 +108,8 @@ class BagSpec:
             raise ValueError(f"bag {self.name!r}: implausible size {self.flat_width} x {self.flat_length} m")
         if math.pi * self.gusset_depth > 2 * self.flat_width:
             raise ValueError(f"bag {self.name!r}: gusset depth {self.gusset_depth} m exceeds a round tube's")
+        if self.handle_thickness is not None and not self.handle_thickness > 0:
+            raise ValueError(f"bag {self.name!r}: handle_thickness must be > 0 m or None, got {self.handle_thickness}")
 
     @property
     def body_height(self) -> float:

@@ -14,8 +14,9 @@ frames of the same simulator state from one camera:
 - :meth:`~SceneRenderer.labels`: exact :class:`~autobag_bt.perception.SegClass` map,
   with occlusion from the depth buffer, like the other two.
 
-How: the bag is one 2D flex whose elements carry one material each; MuJoCo puts one
-visual geom per (flex, material) into the scene. After one ``mjv_updateScene`` the
+How: the bag is a 2D flex (or two: body and handles, see :func:`sim.scene.flex_parts`)
+whose elements carry one material each; MuJoCo puts one visual geom per (flex,
+material) into the scene. After one ``mjv_updateScene`` the
 renderer rewrites the scene's geoms and lights (never the model) for each mode: for
 labels every geom is opaque black except the bag's, which get flat class colours with
 emission 1 and all lights off, so the colour read back is exactly the class colour.
@@ -32,7 +33,7 @@ Scene requirements, checked when a renderer is made:
   colours at edges (inexact labels) and costs time on CPU.
 - ``<visual><global offwidth=... offheight=.../></visual>`` at least the largest frame
   size used (MuJoCo's default is 640 x 480).
-- The flex (``flex``, default ``bag``) must not set ``rgba`` (a flex ``rgba`` overrides
+- The bag's flexes (``flex``, default ``bag``) must not set ``rgba`` (a flex ``rgba`` overrides
   its materials), and the camera (default ``overhead``) must exist.
 
 Shadows are switched off per renderer (a render flag), so the XML may keep its lights'
@@ -379,7 +380,8 @@ class SceneRenderer:
         camera: Name of the camera.
         width: Frame width (px).
         height: Frame height (px).
-        flex: Name of the bag flex.
+        flex: Name of the bag flex, or the names of its flexes (a bag whose handles are a
+            flex of their own: ``("bag", "bag_handles")``).
         uv_style: Look of the UV frame.
         seed: Seed of the UV frame's randomness (glow strength, patchiness, noise).
         shadows: Render shadows in RGB frames (6-20x slower on CPU; for video only).
@@ -398,7 +400,7 @@ class SceneRenderer:
         width: int = 160,
         height: int = 120,
         *,
-        flex: str = "bag",
+        flex: str | tuple[str, ...] = "bag",
         uv_style: UVStyle | None = None,
         seed: int | None = None,
         shadows: bool = False,
@@ -411,10 +413,16 @@ class SceneRenderer:
         self.shadows = shadows
         self._rng = np.random.default_rng(seed)
         self.camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
-        self.flex_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, flex)
-        self._check_scene(camera, flex)
+        names = (flex,) if isinstance(flex, str) else tuple(flex)
+        if not names:
+            raise ValueError("no bag flex named: pass flex='bag' or a tuple of the bag's flex names")
+        self.flex_ids = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, n) for n in names)
+        self.flex_id = self.flex_ids[0]
+        self._check_camera(camera)
+        for fid, name in zip(self.flex_ids, names, strict=True):
+            self._check_flex(fid, name)
         self.material_classes = self._material_classes()
-        self._slots = self._slot_classes()
+        self._slots = {fid: self._slot_classes(fid) for fid in self.flex_ids}
         self._renderer: mujoco.Renderer | None = mujoco.Renderer(model, self.height, self.width)
         self._option = skin_only_option()
         self._flags = self._renderer.scene.flags.copy()
@@ -433,18 +441,21 @@ class SceneRenderer:
 
     # ------------------------------------------------------------------ checks
 
-    def _check_scene(self, camera: str, flex: str) -> None:
+    def _check_camera(self, camera: str) -> None:
         m = self.model
         if self.camera_id < 0:
             names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)]
             raise ValueError(
                 f"no camera named '{camera}' in the scene (cameras: {names}); add <camera name='{camera}'>"
             )
-        if self.flex_id < 0:
+
+    def _check_flex(self, flex_id: int, flex: str) -> None:
+        m = self.model
+        if flex_id < 0:
             names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_FLEX, i) for i in range(m.nflex)]
             raise ValueError(f"no flex named '{flex}' in the scene (flexes: {names}); name the bag's flexcomp '{flex}'")
-        if m.flex_dim[self.flex_id] != 2:
-            raise ValueError(f"flex '{flex}' has dim={m.flex_dim[self.flex_id]}; the bag must be a dim=2 shell")
+        if m.flex_dim[flex_id] != 2:
+            raise ValueError(f"flex '{flex}' has dim={m.flex_dim[flex_id]}; the bag must be a dim=2 shell")
         if m.vis.quality.offsamples != 0:
             raise ValueError(
                 f"the scene renders with offsamples={m.vis.quality.offsamples}; multisampling blends the label colours "
@@ -456,12 +467,12 @@ class SceneRenderer:
                 f"{m.vis.global_.offwidth}x{m.vis.global_.offheight}; add "
                 f'<visual><global offwidth="{self.width}" offheight="{self.height}"/></visual> (or larger) to the XML.'
             )
-        if not np.allclose(m.flex_rgba[self.flex_id], _DEFAULT_FLEX_RGBA):
+        if not np.allclose(m.flex_rgba[flex_id], _DEFAULT_FLEX_RGBA):
             raise ValueError(
-                f"flex '{flex}' sets rgba={m.flex_rgba[self.flex_id].tolist()}, which overrides its per-element "
+                f"flex '{flex}' sets rgba={m.flex_rgba[flex_id].tolist()}, which overrides its per-element "
                 "materials; remove rgba= from the flexcomp and colour the bag through its materials"
             )
-        adr, num = m.flex_elemadr[self.flex_id], m.flex_elemnum[self.flex_id]
+        adr, num = m.flex_elemadr[flex_id], m.flex_elemnum[flex_id]
         matids = m.flex_matid[adr : adr + num].ravel()
         if np.any(matids < 0):
             raise ValueError(
@@ -469,25 +480,26 @@ class SceneRenderer:
                 f"one of {FILM_MATERIAL}, {RIM_MATERIAL}, {HANDLE_MATERIAL} (material='...' lists one name per element)"
             )
 
+    def _matids(self, flex_id: int) -> np.ndarray:
+        m = self.model
+        adr, num = m.flex_elemadr[flex_id], m.flex_elemnum[flex_id]
+        return m.flex_matid[adr : adr + num].ravel()
+
     def _material_classes(self) -> dict[int, SegClass]:
         m = self.model
-        adr, num = m.flex_elemadr[self.flex_id], m.flex_elemnum[self.flex_id]
-        ids = np.unique(m.flex_matid[adr : adr + num])
+        ids = np.unique(np.concatenate([self._matids(f) for f in self.flex_ids]))
         return {int(i): material_class(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_MATERIAL, int(i))) for i in ids}
 
-    def _slot_classes(self) -> list[SegClass]:
-        """Class of each of the flex's scene geoms, in MuJoCo's order: materials by first use."""
-        m = self.model
-        adr, num = m.flex_elemadr[self.flex_id], m.flex_elemnum[self.flex_id]
-        matids = m.flex_matid[adr : adr + num].ravel()
+    def _slot_classes(self, flex_id: int) -> list[SegClass]:
+        """Class of each of a flex's scene geoms, in MuJoCo's order: materials by first use."""
+        matids = self._matids(flex_id)
         _, first = np.unique(matids, return_index=True)
         return [self.material_classes[int(matids[i])] for i in sorted(first)]
 
     def element_classes(self) -> np.ndarray:
-        """:class:`SegClass` of every bag element, in element order (``(nelem,)`` uint8)."""
-        m = self.model
-        adr, num = m.flex_elemadr[self.flex_id], m.flex_elemnum[self.flex_id]
-        return np.array([self.material_classes[int(i)] for i in m.flex_matid[adr : adr + num].ravel()], np.uint8)
+        """:class:`SegClass` of every bag element, flex by flex in element order (``(nelem,)`` uint8)."""
+        ids = np.concatenate([self._matids(f) for f in self.flex_ids])
+        return np.array([self.material_classes[int(i)] for i in ids], np.uint8)
 
     # --------------------------------------------------------------- rendering
 
@@ -512,12 +524,12 @@ class SceneRenderer:
         roles = []
         for i in range(scene.ngeom):
             g = scene.geoms[i]
-            if g.objtype != mujoco.mjtObj.mjOBJ_FLEX or g.objid != self.flex_id:
+            if g.objtype != mujoco.mjtObj.mjOBJ_FLEX or g.objid not in self._slots:
                 roles.append(SegClass.BACKGROUND)
             elif g.matid in self.material_classes:
                 roles.append(self.material_classes[g.matid])
-            elif 0 <= g.dataid < len(self._slots):
-                roles.append(self._slots[g.dataid])
+            elif 0 <= g.dataid < len(self._slots[g.objid]):
+                roles.append(self._slots[g.objid][g.dataid])
             else:
                 raise RuntimeError(f"cannot tell which material the bag's scene geom {i} (dataid {g.dataid}) has")
         return roles

@@ -128,6 +128,74 @@ def _gripper_xml(name: str, pos: tuple[float, float, float], rgba: str) -> str:
     </body>"""
 
 
+BAG_FLEX = "bag"
+"""Name of the bag's flex (its body, and its handles unless they are a flex of their own)."""
+HANDLE_FLEX = "bag_handles"
+"""Name of the handles' flex when :attr:`sim.bag.BagSpec.handle_thickness` is set."""
+
+
+@dataclass(frozen=True)
+class FlexPart:
+    """The part of the bag mesh one flex carries.
+
+    Attributes:
+        name: Flex name (its vertex bodies are ``{name}_{k}``).
+        vertices: ``(n,)`` mesh vertex index of each of the flex's vertices, in flex order.
+        elements: ``(t,)`` mesh triangle indices the flex carries.
+        thickness: Shell thickness of its elasticity (m).
+
+    """
+
+    name: str
+    vertices: np.ndarray
+    elements: np.ndarray
+    thickness: float
+
+
+def flex_parts(mesh: BagMesh) -> list[FlexPart]:
+    """How the bag mesh is split into flexes: one, or the body and the handles.
+
+    MuJoCo's shell elasticity is one thickness per flex, so handles thinner than the body
+    are a flex of their own; the rim vertices under the handles are then in both flexes
+    (tied together by ``connect`` equalities in :func:`scene_xml`).
+
+    Args:
+        mesh: The bag shell.
+
+    Returns:
+        ``[body-and-handles]`` or ``[body, handles]``.
+
+    """
+    spec = mesh.spec
+    every = np.arange(len(mesh.elements))
+    if spec.handle_thickness is None:
+        return [FlexPart(BAG_FLEX, np.arange(mesh.nvert), every, spec.thickness)]
+    body, hand = every[mesh.body], every[~mesh.body]
+    return [
+        FlexPart(BAG_FLEX, np.unique(mesh.elements[body]), body, spec.thickness),
+        FlexPart(HANDLE_FLEX, np.unique(mesh.elements[hand]), hand, spec.handle_thickness),
+    ]
+
+
+def _flex_xml(part: FlexPart, mesh: BagMesh, mass: float) -> str:
+    """The ``flexcomp`` of one part: its vertices, triangles, texture coordinates and materials."""
+    spec = mesh.spec
+    local = np.full(mesh.nvert, -1)
+    local[part.vertices] = np.arange(len(part.vertices))
+    elements = local[mesh.elements[part.elements]]
+    mats = " ".join(mesh.materials[int(t)] for t in part.elements)
+    return f"""
+    <flexcomp name="{part.name}" type="direct" dim="2" radius="{spec.radius}" mass="{mass:.6g}"
+              point="{_fmt(mesh.points[part.vertices])}" element="{_fmt(elements)}"
+              texcoord="{_fmt(mesh.texcoords[part.vertices])}" material="{mats}">
+      <contact passive="true" selfcollide="auto" condim="3" friction="{spec.friction} 0.005 0.0001" priority="1"
+               solref="0.002 1" solimp="0.99 0.999 0.001" contype="{_BAG}"
+               conaffinity="{_TABLE | _BAG | _GRIPPER | _OBJECT}"/>
+      <elasticity young="{spec.young}" poisson="{spec.poisson}" thickness="{part.thickness}"
+                  damping="{spec.damping}" elastic2d="both" yield="{_fmt(spec.yield_strain)}"/>
+    </flexcomp>"""
+
+
 def scene_xml(mesh: BagMesh, *, timestep: float = TIMESTEP) -> tuple[str, dict[str, bytes]]:
     """MJCF of the work cell holding ``mesh``, and its in-memory assets.
 
@@ -142,7 +210,6 @@ def scene_xml(mesh: BagMesh, *, timestep: float = TIMESTEP) -> tuple[str, dict[s
     spec = mesh.spec
     tw, td = TABLE_SIZE
     fovy = math.degrees(2 * math.atan(VIEW_DEPTH / 2 / CAMERA_HEIGHT))
-    mats = " ".join(mesh.materials)
     objects = []
     for i, (x, y) in enumerate(OBJECT_POSES):
         objects.append(f"""
@@ -168,7 +235,18 @@ def scene_xml(mesh: BagMesh, *, timestep: float = TIMESTEP) -> tuple[str, dict[s
                 f'<weld name="{g}_hold_{i}" body1="{g}_gripper" body2="object_{i}" active="false" '
                 'solref="0.004 1" solimp="0.99 0.999 0.001"/>'
             )
-    yield_ = _fmt(spec.yield_strain)
+    parts = flex_parts(mesh)
+    nvert = sum(len(p.vertices) for p in parts)
+    flex_xml = "".join(_flex_xml(p, mesh, spec.mass * len(p.vertices) / nvert) for p in parts)
+    if len(parts) == 2:
+        body, hand = parts
+        local = {int(v): k for k, v in enumerate(body.vertices)}
+        for j, v in enumerate(hand.vertices):
+            if int(v) in local:  # a rim vertex both flexes have: tie the handle's copy to the body's
+                eq.append(
+                    f'<connect name="handle_tie_{j}" body1="{body.name}_{local[int(v)]}" body2="{hand.name}_{j}" '
+                    'anchor="0 0 0" solref="0.002 1" solimp="0.99 0.999 0.001"/>'
+                )
     xml = f"""
 <mujoco model="autobag_{spec.name}">
   <compiler autolimits="true"/>
@@ -199,15 +277,7 @@ def scene_xml(mesh: BagMesh, *, timestep: float = TIMESTEP) -> tuple[str, dict[s
     {_gripper_xml("left_gripper", (-0.6, 0.0, 0.45), "0.85 0.55 0.2 1")}
     {_gripper_xml("right_gripper", (0.6, 0.0, 0.45), "0.3 0.65 0.35 1")}
     {"".join(objects)}
-    <flexcomp name="bag" type="direct" dim="2" radius="{spec.radius}" mass="{spec.mass}"
-              point="{_fmt(mesh.points)}" element="{_fmt(mesh.elements)}" texcoord="{_fmt(mesh.texcoords)}"
-              material="{mats}">
-      <contact passive="true" selfcollide="auto" condim="3" friction="{spec.friction} 0.005 0.0001" priority="1"
-               solref="0.002 1" solimp="0.99 0.999 0.001" contype="{_BAG}"
-               conaffinity="{_TABLE | _BAG | _GRIPPER | _OBJECT}"/>
-      <elasticity young="{spec.young}" poisson="{spec.poisson}" thickness="{spec.thickness}"
-                  damping="{spec.damping}" elastic2d="both" yield="{yield_}"/>
-    </flexcomp>
+    {flex_xml}
   </worldbody>
   <equality>
     {chr(10).join("    " + e for e in eq)}
@@ -225,11 +295,15 @@ class Scene:
         mesh: The bag shell.
         model: Compiled model.
         data: Its data.
-        flex: Flex id of the bag.
-        vert_body: ``(N,)`` body id of each bag vertex.
+        flex: Flex id of the bag (its body).
+        flexes: Flex ids of every part of the bag (see :func:`flex_parts`), body first.
+        vert_body: ``(N,)`` body id of each bag vertex (of the body's flex where a rim
+            vertex is in both flexes).
         vert_dof: ``(N, 3)`` dof addresses of each vertex's x, y, z slide joints.
         vert_qpos: ``(N, 3)`` qpos addresses of the same joints.
         rest: ``(N, 3)`` rest-shape vertex positions (world frame, as compiled).
+        copy_of: ``(K,)`` mesh vertex each handle-flex copy of a rim vertex is tied to
+            (empty with one flex); ``copy_dof``, ``copy_qpos``: ``(K, 3)`` its dofs and qpos.
         edges: ``(E, 2)`` mesh edges and ``rest_len`` their rest lengths.
         mocap: ``{"left": id, "right": id}`` mocap index of each gripper.
         gripper_body: body id of each gripper.
@@ -244,10 +318,14 @@ class Scene:
     model: mujoco.MjModel
     data: mujoco.MjData
     flex: int
+    flexes: tuple[int, ...]
     vert_body: np.ndarray
     vert_dof: np.ndarray
     vert_qpos: np.ndarray
     rest: np.ndarray
+    copy_of: np.ndarray
+    copy_dof: np.ndarray
+    copy_qpos: np.ndarray
     edges: np.ndarray
     rest_len: np.ndarray
     mocap: dict[str, int]
@@ -258,6 +336,11 @@ class Scene:
     object_body: list[int]
     object_qpos: list[int]
     object_geoms: list[tuple[int, ...]] = field(default_factory=list)
+
+    @property
+    def flex_names(self) -> tuple[str, ...]:
+        """Names of the bag's flexes, body first (what the renderer draws as the bag)."""
+        return tuple(mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_FLEX, f) for f in self.flexes)
 
     @property
     def positions(self) -> np.ndarray:
@@ -271,9 +354,12 @@ class Scene:
 
     def set_positions(self, xyz: np.ndarray, zero_velocity: bool = True) -> None:
         """Put every bag vertex at ``xyz`` (``(N, 3)``, world frame) and recompute kinematics."""
-        self.data.qpos[self.vert_qpos] = np.asarray(xyz) - self.rest
+        dq = np.asarray(xyz) - self.rest
+        self.data.qpos[self.vert_qpos] = dq
+        self.data.qpos[self.copy_qpos] = dq[self.copy_of]  # a tied copy sits where its vertex is
         if zero_velocity:
             self.data.qvel[self.vert_dof] = 0.0
+            self.data.qvel[self.copy_dof] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
     def object_positions(self) -> np.ndarray:
@@ -342,15 +428,28 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
     model = mujoco.MjModel.from_xml_string(xml, assets)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    flex = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, "bag")
     n = mesh.nvert
-    vadr = model.flex_vertadr[flex]
-    vert_body = model.flex_vertbodyid[vadr : vadr + n].copy()
+    flexes, vert_body, rest = [], np.full(n, -1), np.zeros((n, 3))
+    copy_body, copy_of = [], []
+    for part in flex_parts(mesh):
+        f = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, part.name)
+        flexes.append(f)
+        vadr = model.flex_vertadr[f]
+        bodies = model.flex_vertbodyid[vadr : vadr + len(part.vertices)]
+        xyz = data.flexvert_xpos[vadr : vadr + len(part.vertices)]
+        first = vert_body[part.vertices] < 0  # the body's flex comes first and owns shared vertices
+        vert_body[part.vertices[first]] = bodies[first]
+        rest[part.vertices[first]] = xyz[first]
+        copy_body.extend(bodies[~first])
+        copy_of.extend(part.vertices[~first])
+    flex = flexes[0]
     dof = model.body_dofadr[vert_body]
     vert_dof = dof[:, None] + np.arange(3)[None, :]
     jnt = model.body_jntadr[vert_body]
     vert_qpos = model.jnt_qposadr[jnt][:, None] + np.arange(3)[None, :]
-    rest = data.flexvert_xpos[vadr : vadr + n].copy()
+    copy_body = np.array(copy_body, dtype=int)
+    copy_dof = model.body_dofadr[copy_body][:, None] + np.arange(3)[None, :]
+    copy_qpos = model.jnt_qposadr[model.body_jntadr[copy_body]][:, None] + np.arange(3)[None, :]
     edges = mesh.edges()
     rest_len = np.linalg.norm(rest[edges[:, 0]] - rest[edges[:, 1]], axis=1)
 
@@ -371,10 +470,14 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
         model=model,
         data=data,
         flex=flex,
+        flexes=tuple(flexes),
         vert_body=vert_body,
         vert_dof=vert_dof,
         vert_qpos=vert_qpos,
         rest=rest,
+        copy_of=np.array(copy_of, dtype=int),
+        copy_dof=copy_dof,
+        copy_qpos=copy_qpos,
         edges=edges,
         rest_len=rest_len,
         mocap={g: int(model.body_mocapid[bid(f"{g}_gripper_target")]) for g in grippers},
