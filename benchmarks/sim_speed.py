@@ -24,7 +24,7 @@ from autobag_bt.backend import CancelToken  # noqa: E402
 from autobag_bt.params import PAPER  # noqa: E402
 from autobag_bt.primitives import Arm  # noqa: E402
 from sim.backend import MujocoBackend  # noqa: E402
-from sim.demo import bag_centre, demo_primitive, hold_handles, opening_axes  # noqa: E402
+from sim.demo import bag_centre, demo_primitive, hold_handles, opening_axes, opening_pixel  # noqa: E402
 from sim.render import SceneRenderer  # noqa: E402
 
 OPENING = ("Recenter", "Rotate", "Shake", "Fold", "Compress", "Flip")
@@ -77,7 +77,7 @@ def main() -> None:
         p = demo_primitive(b, kind)
         if kind == "InsertObjects":
             c, _, _ = opening_axes(b)
-            p = type(p)(targets=(tuple(b.camera.table_to_pixel(c)),))
+            p = type(p)(targets=(opening_pixel(b, c),))
         t = time.perf_counter()
         out = b.execute(p, CancelToken())
         s, w = _row(kind, out, time.perf_counter() - t)

@@ -28,13 +28,26 @@ from autobag_bt.primitives import (
 )
 from sim.backend import MujocoBackend, pixel_of
 from sim.metrics import bag_mask
+from sim.scene import project
+from sim.skills import RIM_SEARCH
+
+
+def handle_point(b: MujocoBackend, i: int) -> np.ndarray:
+    """The handle vertex (x, y, z) nearest handle ``i``'s centre seen from above (0: the rest shape's -x side)."""
+    h = b.positions()[b.scene.mesh.handles[i]]
+    c = h[:, :2].mean(axis=0)
+    return h[int(np.argmin(np.linalg.norm(h[:, :2] - c, axis=1)))]
 
 
 def handle_centre(b: MujocoBackend, i: int) -> np.ndarray:
     """Table (x, y) of the film nearest handle ``i``'s centre (0: over the rest shape's -x side)."""
-    h = b.positions()[b.scene.mesh.handles[i]][:, :2]
-    c = h.mean(axis=0)
-    return h[int(np.argmin(np.linalg.norm(h - c, axis=1)))]
+    return handle_point(b, i)[:2]
+
+
+def film_pixel(b: MujocoBackend, point: np.ndarray) -> tuple[float, float]:
+    """Pixel at which the camera sees a film point ``(x, y, z)`` (a depth camera maps it back)."""
+    ((u, v),) = project(np.asarray(point, dtype=float)[None, :], *b.resolution)
+    return float(u), float(v)
 
 
 def bottom_centre(b: MujocoBackend) -> np.ndarray:
@@ -54,6 +67,20 @@ def opening_axes(b: MujocoBackend) -> tuple[np.ndarray, np.ndarray, float]:
     _, vecs = np.linalg.eigh(np.cov((rim - c).T))
     minor = vecs[:, 0]
     return c, minor, math.atan2(minor[1], minor[0])
+
+
+def opening_pixel(b: MujocoBackend, xy: np.ndarray) -> tuple[float, float]:
+    """Pixel at which the camera sees the point over ``xy`` at the rim's height.
+
+    Dilate and InsertObjects read their pixels as points in the opening, at the rim's
+    height (:meth:`sim.skills.SkillContext.opening_xy`); a table point's pixel would be
+    off by the camera's parallax.
+    """
+    rim = b.positions()[b.scene.mesh.rim_ring]
+    near = np.linalg.norm(rim[:, :2] - xy, axis=1) < RIM_SEARCH
+    z = float(rim[near, 2].max()) if near.any() else float(rim[:, 2].max())
+    ((u, v),) = project(np.array([[xy[0], xy[1], z]]), *b.resolution)
+    return float(u), float(v)
 
 
 def bag_ends(b: MujocoBackend, inset: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
@@ -114,13 +141,15 @@ def demo_primitive(b: MujocoBackend, kind: str, **fields: object) -> Primitive:
     if kind == "Dilate":
         c, minor, theta = opening_axes(b)
         off = 0.02
-        return Dilate(left=px(c - off * minor), right=px(c + off * minor), theta=theta, **fields)
+        return Dilate(
+            left=opening_pixel(b, c - off * minor), right=opening_pixel(b, c + off * minor), theta=theta, **fields
+        )
     if kind == "PinPull":
         # The left arm pulls the handle with the smaller x; the right arm the other.
-        hs = sorted((handle_centre(b, 0), handle_centre(b, 1)), key=lambda h: h[0])
+        hs = sorted((handle_point(b, 0), handle_point(b, 1)), key=lambda h: h[0])
         arm = Arm(fields.pop("pull_arm", Arm.LEFT))
         pull, pin = (hs[0], hs[1]) if arm is Arm.LEFT else (hs[1], hs[0])
-        return PinPull(pin=px(pin), pull=px(pull), pull_arm=arm, **fields)
+        return PinPull(pin=px(pin[:2]), pull=film_pixel(b, pull), pull_arm=arm, **fields)
     if kind == "InsertObjects":
         # The paper divides the opening by the number of objects and aims at each part's centre.
         c, minor, _ = opening_axes(b)
@@ -128,7 +157,7 @@ def demo_primitive(b: MujocoBackend, kind: str, **fields: object) -> Primitive:
         rim = b.positions()[b.scene.mesh.rim_ring][:, :2]
         # At most 1 cm off the centre: handles that fold over the opening block its ends.
         off = min(0.01, 0.25 * float(np.ptp((rim - c) @ major)))
-        return InsertObjects(targets=(px(c - off * major), px(c + off * major)), **fields)
+        return InsertObjects(targets=(opening_pixel(b, c - off * major), opening_pixel(b, c + off * major)), **fields)
     if kind == "Lift":
         return Lift(**fields)
     raise ValueError(f"unknown primitive kind {kind!r}")

@@ -47,12 +47,16 @@ from sim import metrics
 from sim.arms import HOME, OBJECT_GRASP_DEPTH, Gripper, rotation, tool_frame
 from sim.control import Controller, GraspLostError, PlanningError, Pose
 from sim.filters import LowPass
-from sim.scene import OBJECT_HEIGHT, WRIST_OFFSET, Scene
+from sim.scene import CAMERA_HEIGHT, OBJECT_HEIGHT, WRIST_OFFSET, Scene
 
 GRASP_Z = 0.003
 """TCP height (m) of a grasp at table height: fingertips on the table top."""
 SURFACE_RADIUS = 0.02
 """Radius (m) around a pixel's table point over which the film's height is read."""
+RIM_SEARCH = 0.08
+"""Radius (m) around a point in the opening within which the rim's height is read."""
+RIM_CORRIDOR = 0.02
+"""Half-width (m) of a Dilate finger's path within which the rim ahead of it is looked for."""
 HANDLE_GRASP_DEPTH = 0.03
 """How far (m) below the film's top Pin-Pull's jaws close on a handle standing off the table."""
 FREE_SPEED = 1.0
@@ -140,6 +144,67 @@ class SkillContext:
     def xy(self, pixel: tuple[float, float]) -> np.ndarray:
         """Table point (m) of an image pixel."""
         return np.asarray(self.camera.pixel_to_table(pixel), dtype=float)
+
+    def ray_xy(self, pixel: tuple[float, float], z: float) -> np.ndarray:
+        """Where the camera ray through ``pixel`` is at height ``z`` (m): its ``(x, y)`` (m).
+
+        The overhead camera is a pinhole :data:`~sim.scene.CAMERA_HEIGHT` above the table
+        centre, so a point at height ``z`` seen at a pixel lies ``1 - z / H`` of the way
+        from the optical axis to the pixel's table point. The rim of a standing bag (34 cm
+        high) 10 cm off the axis has its pixel's table point 12.9 cm off: 2.9 cm out, more
+        than Dilate's 2 cm finger offset. A real cell reads ``z`` from its depth camera.
+        """
+        return self.xy(pixel) * (1.0 - z / CAMERA_HEIGHT)
+
+    def rim_height(self, xy: np.ndarray, radius: float = RIM_SEARCH) -> float:
+        """Height (m) of the rim's top within ``radius`` of ``xy`` (the whole rim's where none is near).
+
+        What a depth camera reads on the rim around an opening.
+        """
+        rim = self.scene.positions[self.scene.mesh.rim_ring]
+        near = np.linalg.norm(rim[:, :2] - xy, axis=1) < radius
+        return float(rim[near, 2].max()) if near.any() else float(rim[:, 2].max())
+
+    def rim_ahead(self, xy: np.ndarray, direction: np.ndarray, width: float = RIM_CORRIDOR) -> float | None:
+        """Height (m) of the rim where a finger at ``xy`` moving along ``direction`` meets it.
+
+        The nearest rim vertex ahead within ``width`` of the finger's path; ``None`` if there is none.
+        """
+        rim = self.scene.positions[self.scene.mesh.rim_ring]
+        rel = rim[:, :2] - xy
+        along = rel @ direction
+        across = np.abs(rel @ np.array([-direction[1], direction[0]]))
+        ahead = (along > 0) & (across < width)
+        if not ahead.any():
+            return None
+        return float(rim[ahead, 2][np.argmin(along[ahead])])
+
+    def opening_xy(self, pixel: tuple[float, float]) -> tuple[np.ndarray, float]:
+        """A pixel inside the opening as a point at the rim's height: ``((x, y), z)``.
+
+        The opening is where the rim is, up to the rim's height above the table; the pixel's
+        table point is off by the camera's parallax (:meth:`ray_xy`), so the height is read
+        around the table point and the point taken on the ray at that height.
+        """
+        z = self.rim_height(self.xy(pixel))
+        xy = self.ray_xy(pixel, z)
+        z = self.rim_height(xy)
+        return self.ray_xy(pixel, z), z
+
+    def surface_point(self, pixel: tuple[float, float], radius: float = SURFACE_RADIUS) -> tuple[np.ndarray, float]:
+        """The film a pixel sees: ``((x, y), z)`` of the topmost film within ``radius`` of its camera ray.
+
+        What a depth camera reads at the pixel; the table point and height 0 where the ray
+        meets no film.
+        """
+        ground = self.xy(pixel)
+        x = self.scene.positions
+        s = np.clip(1.0 - x[:, 2] / CAMERA_HEIGHT, 0.0, None)  # the ray at each vertex's height
+        near = np.linalg.norm(x[:, :2] - ground * s[:, None], axis=1) < radius
+        if not near.any():
+            return ground, 0.0
+        z = float(x[near, 2].max())
+        return self.ray_xy(pixel, z), z
 
     def bag_centre(self) -> np.ndarray:
         """Centre (x, y) of the bag's vertices."""
@@ -426,16 +491,14 @@ def _smooth(s: float) -> float:
 
 def dilate(ctx: SkillContext, p: Dilate) -> None:
     """Lower both closed grippers into the opening, spread them along theta by d or until the torque limit."""
-    lxy, rxy = ctx.xy(p.left), ctx.xy(p.right)
+    (lxy, ltop), (rxy, rtop) = ctx.opening_xy(p.left), ctx.opening_xy(p.right)
     dl, dr = (np.array(v) for v in p.directions())
     rot = {a: tool_frame(math.atan2(v[1], v[0]), p.alpha) for a, v in (("left", dl), ("right", dr))}
-    x = ctx.scene.positions
-    rim = x[ctx.scene.mesh.rim_ring]
+    # Each finger goes in below the rim it will push: a tilted rim is lower on one side.
     depth = {}
-    for arm, xy in (("left", lxy), ("right", rxy)):
-        near = np.linalg.norm(rim[:, :2] - xy, axis=1) < 0.08
-        top = float(rim[near, 2].max()) if near.any() else float(rim[:, 2].max())
-        depth[arm] = max(0.01, top - DILATE_DEPTH)
+    for arm, xy, top, d in (("left", lxy, ltop, dl), ("right", rxy, rtop, dr)):
+        meet = ctx.rim_ahead(xy, d)
+        depth[arm] = max(0.01, (top if meet is None else meet) - DILATE_DEPTH)
     for g in ctx.grippers.values():
         g.closed = True
     targets = {a: (np.array([*xy, depth[a]]), rot[a]) for a, xy in (("left", lxy), ("right", rxy))}
@@ -504,7 +567,8 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
     """One gripper pins the bag, the other grasps and lifts to h or the torque limit, and keeps holding."""
     pull_arm = p.pull_arm.value
     pin_arm = "right" if pull_arm == "left" else "left"
-    pin_xy, pull_xy = ctx.xy(p.pin), ctx.xy(p.pull)
+    pin_xy = ctx.xy(p.pin)
+    pull_xy, pull_top = ctx.surface_point(p.pull)
     if ctx.grippers[pull_arm].grasp is not None or ctx.grippers[pull_arm].held_object is not None:
         raise PlanningError(f"the pulling ({pull_arm}) gripper already holds something")
     pin = ctx.grippers[pin_arm]
@@ -526,7 +590,7 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
         # At table height, as in the paper, where the film lies there; a handle standing up
         # (the sim's film is stiffer than real film, so a standing bag's handles do not flop
         # onto the table) is grasped where it is, as a depth camera would place the jaws.
-        grasp_z = max(GRASP_Z, ctx.surface_height(pull_xy) - HANDLE_GRASP_DEPTH)
+        grasp_z = max(GRASP_Z, pull_top - HANDLE_GRASP_DEPTH)
         ctx.grasp({pull_arm: (pull_xy, tool_frame(heading))}, heights={pull_arm: grasp_z})
         g = ctx.grippers[pull_arm]
         layers0 = g.grasp.n_layers if g.grasp else 0
@@ -580,7 +644,7 @@ def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
     sc = ctx.scene
     placed = []
     for i, target in enumerate(p.targets[: len(sc.object_body)]):
-        txy = ctx.xy(target)
+        txy, _ = ctx.opening_xy(target)
         ob = sc.object_positions()[i]
         arm = ctx.arm_for(ob[:2])
         g = ctx.grippers[arm]
