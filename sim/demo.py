@@ -29,7 +29,7 @@ from autobag_bt.primitives import (
 from sim.backend import MujocoBackend, pixel_of
 from sim.metrics import bag_mask
 from sim.scene import project
-from sim.skills import RIM_SEARCH
+from sim.skills import rim_height
 
 
 def handle_point(b: MujocoBackend, i: int) -> np.ndarray:
@@ -76,11 +76,7 @@ def opening_pixel(b: MujocoBackend, xy: np.ndarray) -> tuple[float, float]:
     height (:meth:`sim.skills.SkillContext.opening_xy`); a table point's pixel would be
     off by the camera's parallax.
     """
-    rim = b.positions()[b.scene.mesh.rim_ring]
-    near = np.linalg.norm(rim[:, :2] - xy, axis=1) < RIM_SEARCH
-    z = float(rim[near, 2].max()) if near.any() else float(rim[:, 2].max())
-    ((u, v),) = project(np.array([[xy[0], xy[1], z]]), *b.resolution)
-    return float(u), float(v)
+    return film_pixel(b, np.array([xy[0], xy[1], rim_height(b.positions(), b.scene.mesh, xy)]))
 
 
 def bag_ends(b: MujocoBackend, inset: float = 0.03) -> tuple[np.ndarray, np.ndarray]:

@@ -418,7 +418,7 @@ class SceneRenderer:
             raise ValueError("no bag flex named: pass flex='bag' or a tuple of the bag's flex names")
         self.flex_ids = tuple(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, n) for n in names)
         self.flex_id = self.flex_ids[0]
-        self._check_camera(camera)
+        self._check_scene(camera)
         for fid, name in zip(self.flex_ids, names, strict=True):
             self._check_flex(fid, name)
         self.material_classes = self._material_classes()
@@ -441,21 +441,14 @@ class SceneRenderer:
 
     # ------------------------------------------------------------------ checks
 
-    def _check_camera(self, camera: str) -> None:
+    def _check_scene(self, camera: str) -> None:
+        """What the scene as a whole must have: the camera, no multisampling, a large enough buffer."""
         m = self.model
         if self.camera_id < 0:
             names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(m.ncam)]
             raise ValueError(
                 f"no camera named '{camera}' in the scene (cameras: {names}); add <camera name='{camera}'>"
             )
-
-    def _check_flex(self, flex_id: int, flex: str) -> None:
-        m = self.model
-        if flex_id < 0:
-            names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_FLEX, i) for i in range(m.nflex)]
-            raise ValueError(f"no flex named '{flex}' in the scene (flexes: {names}); name the bag's flexcomp '{flex}'")
-        if m.flex_dim[flex_id] != 2:
-            raise ValueError(f"flex '{flex}' has dim={m.flex_dim[flex_id]}; the bag must be a dim=2 shell")
         if m.vis.quality.offsamples != 0:
             raise ValueError(
                 f"the scene renders with offsamples={m.vis.quality.offsamples}; multisampling blends the label colours "
@@ -467,6 +460,15 @@ class SceneRenderer:
                 f"{m.vis.global_.offwidth}x{m.vis.global_.offheight}; add "
                 f'<visual><global offwidth="{self.width}" offheight="{self.height}"/></visual> (or larger) to the XML.'
             )
+
+    def _check_flex(self, flex_id: int, flex: str) -> None:
+        """What each of the bag's flexes must be: a dim-2 shell without rgba, every element with a material."""
+        m = self.model
+        if flex_id < 0:
+            names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_FLEX, i) for i in range(m.nflex)]
+            raise ValueError(f"no flex named '{flex}' in the scene (flexes: {names}); name the bag's flexcomp '{flex}'")
+        if m.flex_dim[flex_id] != 2:
+            raise ValueError(f"flex '{flex}' has dim={m.flex_dim[flex_id]}; the bag must be a dim=2 shell")
         if not np.allclose(m.flex_rgba[flex_id], _DEFAULT_FLEX_RGBA):
             raise ValueError(
                 f"flex '{flex}' sets rgba={m.flex_rgba[flex_id].tolist()}, which overrides its per-element "

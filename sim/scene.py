@@ -412,6 +412,12 @@ class Scene:
         return float(np.linalg.norm(self.contact_wrench(self.object_geoms[index], film_only=True)[0]))
 
 
+def _slides(model: mujoco.MjModel, bodies: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(K, 3)`` dof and qpos addresses of the x, y, z slide joints of flex vertex bodies."""
+    xyz = np.arange(3)[None, :]
+    return model.body_dofadr[bodies][:, None] + xyz, model.jnt_qposadr[model.body_jntadr[bodies]][:, None] + xyz
+
+
 def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
     """Compile the work cell for a bag.
 
@@ -443,13 +449,8 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
         copy_body.extend(bodies[~first])
         copy_of.extend(part.vertices[~first])
     flex = flexes[0]
-    dof = model.body_dofadr[vert_body]
-    vert_dof = dof[:, None] + np.arange(3)[None, :]
-    jnt = model.body_jntadr[vert_body]
-    vert_qpos = model.jnt_qposadr[jnt][:, None] + np.arange(3)[None, :]
-    copy_body = np.array(copy_body, dtype=int)
-    copy_dof = model.body_dofadr[copy_body][:, None] + np.arange(3)[None, :]
-    copy_qpos = model.jnt_qposadr[model.body_jntadr[copy_body]][:, None] + np.arange(3)[None, :]
+    vert_dof, vert_qpos = _slides(model, vert_body)
+    copy_dof, copy_qpos = _slides(model, np.array(copy_body, dtype=int))
     edges = mesh.edges()
     rest_len = np.linalg.norm(rest[edges[:, 0]] - rest[edges[:, 1]], axis=1)
 

@@ -45,6 +45,7 @@ from autobag_bt.primitives import (
 )
 from sim import metrics
 from sim.arms import HOME, OBJECT_GRASP_DEPTH, Gripper, rotation, tool_frame
+from sim.bag import BagMesh
 from sim.control import Controller, GraspLostError, PlanningError, Pose
 from sim.filters import LowPass
 from sim.scene import CAMERA_HEIGHT, OBJECT_HEIGHT, WRIST_OFFSET, Scene
@@ -120,6 +121,16 @@ class MissedGraspError(RuntimeError):
     """A gripper closed on nothing."""
 
 
+def rim_height(positions: np.ndarray, mesh: BagMesh, xy: np.ndarray, radius: float = RIM_SEARCH) -> float:
+    """Height (m) of the rim's top within ``radius`` of ``xy`` (the whole rim's where none is near).
+
+    What a depth camera reads on the rim around an opening.
+    """
+    rim = positions[mesh.rim_ring]
+    near = np.linalg.norm(rim[:, :2] - xy, axis=1) < radius
+    return float(rim[near, 2].max()) if near.any() else float(rim[:, 2].max())
+
+
 @dataclass
 class SkillContext:
     """What a primitive needs.
@@ -157,13 +168,8 @@ class SkillContext:
         return self.xy(pixel) * (1.0 - z / CAMERA_HEIGHT)
 
     def rim_height(self, xy: np.ndarray, radius: float = RIM_SEARCH) -> float:
-        """Height (m) of the rim's top within ``radius`` of ``xy`` (the whole rim's where none is near).
-
-        What a depth camera reads on the rim around an opening.
-        """
-        rim = self.scene.positions[self.scene.mesh.rim_ring]
-        near = np.linalg.norm(rim[:, :2] - xy, axis=1) < radius
-        return float(rim[near, 2].max()) if near.any() else float(rim[:, 2].max())
+        """Height (m) of the rim's top around ``xy`` (see :func:`rim_height`)."""
+        return rim_height(self.scene.positions, self.scene.mesh, xy, radius)
 
     def rim_ahead(self, xy: np.ndarray, direction: np.ndarray, width: float = RIM_CORRIDOR) -> float | None:
         """Height (m) of the rim where a finger at ``xy`` moving along ``direction`` meets it.
