@@ -209,7 +209,7 @@ def evaluate(
     seeds: Iterable[int],
     jobs: int = 2,
     out: Path,
-    progress: Any = sys.stderr,
+    progress: Any = "stderr",
 ) -> Summary:
     """Run ``tiers x seeds`` trials of ``base``, ``jobs`` at a time.
 
@@ -219,7 +219,9 @@ def evaluate(
         seeds: Seeds per tier.
         jobs: Worker processes; 1 runs the trials in this process, one after another.
         out: Sweep directory.
-        progress: Stream for one line per finished trial (``None``: silent).
+        progress: Stream for one line per finished trial; ``"stderr"`` is whatever
+            ``sys.stderr`` is at the call (a default bound at import would keep writing to
+            a stream that was since replaced and closed); ``None``: silent.
 
     Returns:
         The summary (also written to ``out``).
@@ -228,6 +230,8 @@ def evaluate(
         TrialSetupError: If the first trial's set-up is rejected (bad tree, backend, ...).
     """
     tiers, seeds = list(tiers), list(seeds)  # each is walked more than once
+    if isinstance(progress, str) and progress == "stderr":
+        progress = sys.stderr
     configs = [
         dataclasses.replace(
             base,

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+import autobag_bt.evaluate  # noqa: F401  (imported before any test swaps sys.stderr)
 from autobag_bt import backend as backend_module
 from autobag_bt.cli import main
 from tests.doubles import TruthBackend, bag_states
@@ -190,3 +191,13 @@ def test_evaluate_summary_says_which_variant_it_measured(tmp_path, scripted_back
     assert scripted_backend[0].options["friction"] == "shared"
     md = (out / "summary.md").read_text()
     assert f"Tree `{TREE}`" in md and "backend options `friction=shared`" in md
+
+
+def test_evaluate_reports_progress_on_the_stderr_of_the_call(tmp_path, scripted_backend, capsys):
+    # sys.stderr is looked up when evaluate runs, not when the module was imported (it is
+    # imported at the top of this file, before capsys replaces sys.stderr).
+    args = ["evaluate", TREE, "--backend", "scripted", "--perception", "oracle", "--tiers", "1", "--seeds", "2"]
+    assert main([*args, "--jobs", "1", "--out", str(tmp_path / "eval")]) == 0
+    lines = [x for x in capsys.readouterr().err.splitlines() if x.startswith("[")]
+    assert [x.split()[0] for x in lines] == ["[1/2", "[2/2"]
+    assert "tier 1 seed 0" in lines[0] and "tier 1 seed 1" in lines[1]
