@@ -3,8 +3,8 @@
 #   initial opening?  ──yes──────────────────────────────┐
 #        │ no                                            ▼
 #   Stage 1: until an upward opening            Stage 2: until the opening is large and round
-#     S < S1 ? Shake : Compress + Flip            Rotate (minor axis -> horizontal) + Dilate
-#     A_CH >= A1 and E_CH <= E1 ? done : Shake
+#     S < S1 ? Shake : Compress + Flip            Rotate (minor axis -> horizontal), then
+#     A_CH >= A1 and E_CH <= E1 ? done : Shake      Dilate unless Rotate left it ready
 #   ... all inside a budget of 15 actions (Recenter not counted); when it is spent the
 #   formal lift happens anyway (failure mode A). Then: insert, Pin-Pull both handles, lift.
 #   If Stage 2 cannot go on (the opening was lost, so no rim to act on), the opening
@@ -133,9 +133,22 @@ tree:
                                 - type: RecentreGuard
                                   name: Guard rotate
                                   child: {type: Rotate, name: Align minor axis, mode: align_minor_axis}
+                                # Rotate lifts and sets the bag down again, and that alone can
+                                # leave the opening ready (tier-1 sweep: 3 of 10 first
+                                # Rotates); a Dilate from there only closes it again. So look
+                                # before dilating, after any recentring (no action is spent).
                                 - type: RecentreGuard
                                   name: Guard dilate
-                                  child: {type: Dilate, name: Dilate}
+                                  child:
+                                    type: Selector
+                                    name: Dilate unless ready
+                                    memory: true
+                                    children:
+                                      - type: OpeningReady
+                                        name: Ready after rotate?
+                                        min_hull_area: $A2
+                                        max_elongation: $E2
+                                      - {type: Dilate, name: Dilate}
             - type: InsertObjects
               name: Insert objects
               count: $objects
