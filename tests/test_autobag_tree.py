@@ -64,6 +64,18 @@ def test_stage_2_repeats_rotate_and_dilate_until_ready():
     assert backend.kinds() == ["Rotate", "Dilate"] * 3 + FINISH
 
 
+def test_a_rotate_that_leaves_the_opening_ready_is_not_followed_by_dilate():
+    tree, backend, ctx = run("upward", {"Rotate": "ready", "Dilate": "upward"})
+    assert backend.kinds() == ["Rotate", *FINISH]
+    assert tree.root.status == Status.SUCCESS
+
+
+def test_the_check_before_dilate_sees_the_state_after_recentring():
+    # Rotate throws the bag off centre; the Dilate's guard recentres, which leaves it ready.
+    tree, backend, _ = run("upward", {"Rotate": "off_centre", "Recenter": "ready", "Dilate": "upward"})
+    assert backend.kinds() == ["Rotate", "Recenter", *FINISH]
+
+
 def test_budget_exhaustion_goes_to_the_formal_lift():
     tree, backend, ctx = run("flat", {"Shake": "flat", "Compress": "flat", "Flip": "sideways"})
     kinds = backend.kinds()
