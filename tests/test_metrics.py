@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 
 import cv2
 import numpy as np
@@ -231,16 +230,3 @@ def test_guard_rejects_nan():
         BagMetrics(**{**fields, "elongation": float("nan")})
     with pytest.raises(ValueError, match="opening_centre"):
         BagMetrics(**{**fields, "opening_centre": (float("nan"), 1.0)})
-
-
-def test_compute_metrics_is_fast_on_256_map():
-    seg, cal = S.open_bag(rim_axes=(80, 50), margin=20), CAL
-    compute_metrics(seg, cal)
-    runs = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(50):
-            compute_metrics(seg, cal)
-        runs.append((time.perf_counter() - t0) / 50)
-    # Target is < 1 ms (about 0.5 ms measured); 5 ms leaves room for a loaded shared machine.
-    assert min(runs) < 5e-3
