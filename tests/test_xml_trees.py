@@ -25,6 +25,19 @@ def test_stage_2_from_xml_runs_rotate_and_dilate_until_ready():
     assert dilate.get_input("distance") == 0.10  # port default from the paper's parameters
 
 
+def test_stage_2_from_xml_skips_dilate_when_rotate_left_the_opening_ready():
+    root = load_tree(XML)
+    backend = ScriptedBackend(bag_states(), "upward", transitions={"Rotate": "ready", "Dilate": "upward"})
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(context=make_context(backend))
+    for _ in range(50):
+        tree.tick()
+        if root.status != Status.RUNNING:
+            break
+    assert backend.kinds() == ["Rotate"]
+    assert root.status == Status.SUCCESS
+
+
 def test_xml_port_values_come_from_attributes():
     ready = next(n for n in load_tree(XML).iterate() if type(n).__name__ == "OpeningReady")
     assert ready.get_input("min_hull_area") == 0.45 and ready.get_input("max_elongation") == 2.88

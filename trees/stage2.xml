@@ -12,8 +12,12 @@
             <RecentreGuard name="Guard rotate">
               <Rotate name="Align minor axis" mode="align_minor_axis"/>
             </RecentreGuard>
+            <!-- Rotate alone can leave the opening ready: look again before dilating. -->
             <RecentreGuard name="Guard dilate">
-              <Dilate name="Dilate"/>
+              <Fallback name="Dilate unless ready">
+                <OpeningReady name="Ready after rotate?" min_hull_area="0.45" max_elongation="2.88"/>
+                <Dilate name="Dilate"/>
+              </Fallback>
             </RecentreGuard>
           </Sequence>
         </SuccessIsFailure>
