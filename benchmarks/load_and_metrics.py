@@ -29,36 +29,7 @@ sys.path.insert(0, str(ROOT))
 from autobag_bt.loader import load_tree, validate_file  # noqa: E402
 from autobag_bt.metrics import compute_metrics  # noqa: E402
 from tests import segmentations  # noqa: E402
-
-GROUPS = 10
-
-
-def sixty_one_node_tree(path: Path) -> None:
-    """Write Sequence -> 10 x Selector(Guard->Rotate, OpeningReady, Inverter->BagAreaBelow)."""
-    lines = [
-        "version: 1",
-        "parameters: {A2: 0.45, E2: 2.88, S1: 0.55}",
-        "subtrees:",
-        "  guarded: {type: RecentreGuard, child: {type: Rotate, mode: align_minor_axis}}",
-        "tree:",
-        "  type: Sequence",
-        "  name: Root",
-        "  memory: true",
-        "  children:",
-    ]
-    for i in range(GROUPS):
-        lines += [
-            "    - type: Selector",
-            f"      name: Group {i}",
-            "      memory: false",
-            "      children:",
-            f"        - {{subtree: guarded, name: Guarded {i}}}",
-            f"        - {{type: OpeningReady, name: Ready {i}, min_hull_area: $A2, max_elongation: $E2}}",
-            "        - type: Inverter",
-            f"          name: Not {i}",
-            f"          child: {{type: BagAreaBelow, name: Small {i}, threshold: $S1}}",
-        ]
-    path.write_text("\n".join(lines) + "\n")
+from tests.big_tree import GROUPS, sixty_one_node_tree  # noqa: E402
 
 
 def best_of(repeat: int, number: int, function: Callable[..., Any], *args: Any) -> float:

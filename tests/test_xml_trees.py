@@ -10,15 +10,20 @@ from tests.doubles import ScriptedBackend, bag_states, make_context
 XML = "trees/stage2.xml"
 
 
-def test_stage_2_from_xml_runs_rotate_and_dilate_until_ready():
+def run_xml(transitions):
     root = load_tree(XML)
-    backend = ScriptedBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": ["upward", "ready"]})
+    backend = ScriptedBackend(bag_states(), "upward", transitions=transitions)
     tree = py_trees.trees.BehaviourTree(root)
     tree.setup(context=make_context(backend))
     for _ in range(50):
         tree.tick()
         if root.status != Status.RUNNING:
             break
+    return root, backend
+
+
+def test_stage_2_from_xml_runs_rotate_and_dilate_until_ready():
+    root, backend = run_xml({"Rotate": "upward", "Dilate": ["upward", "ready"]})
     assert backend.kinds() == ["Rotate", "Dilate", "Rotate", "Dilate"]
     assert root.status == Status.SUCCESS
     dilate = next(n for n in root.iterate() if type(n).__name__ == "DilateAction")
@@ -26,14 +31,7 @@ def test_stage_2_from_xml_runs_rotate_and_dilate_until_ready():
 
 
 def test_stage_2_from_xml_skips_dilate_when_rotate_left_the_opening_ready():
-    root = load_tree(XML)
-    backend = ScriptedBackend(bag_states(), "upward", transitions={"Rotate": "ready", "Dilate": "upward"})
-    tree = py_trees.trees.BehaviourTree(root)
-    tree.setup(context=make_context(backend))
-    for _ in range(50):
-        tree.tick()
-        if root.status != Status.RUNNING:
-            break
+    root, backend = run_xml({"Rotate": "ready", "Dilate": "upward"})
     assert backend.kinds() == ["Rotate"]
     assert root.status == Status.SUCCESS
 
