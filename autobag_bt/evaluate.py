@@ -230,7 +230,7 @@ def evaluate(
         TrialSetupError: If the first trial's set-up is rejected (bad tree, backend, ...).
     """
     tiers, seeds = list(tiers), list(seeds)  # each is walked more than once
-    if isinstance(progress, str) and progress == "stderr":
+    if progress == "stderr":
         progress = sys.stderr
     configs = [
         dataclasses.replace(

@@ -474,15 +474,16 @@ class SceneRenderer:
                 f"flex '{flex}' sets rgba={m.flex_rgba[flex_id].tolist()}, which overrides its per-element "
                 "materials; remove rgba= from the flexcomp and colour the bag through its materials"
             )
-        adr, num = m.flex_elemadr[flex_id], m.flex_elemnum[flex_id]
-        matids = m.flex_matid[adr : adr + num].ravel()
+        matids = self._matids(flex_id)
         if np.any(matids < 0):
             raise ValueError(
-                f"{int(np.sum(matids < 0))} of {num} elements of flex '{flex}' have no material; give every element "
-                f"one of {FILM_MATERIAL}, {RIM_MATERIAL}, {HANDLE_MATERIAL} (material='...' lists one name per element)"
+                f"{int(np.sum(matids < 0))} of {len(matids)} elements of flex '{flex}' have no material; give every "
+                f"element one of {FILM_MATERIAL}, {RIM_MATERIAL}, {HANDLE_MATERIAL} "
+                "(material='...' lists one name per element)"
             )
 
     def _matids(self, flex_id: int) -> np.ndarray:
+        """Material id of each of a flex's elements, in element order."""
         m = self.model
         adr, num = m.flex_elemadr[flex_id], m.flex_elemnum[flex_id]
         return m.flex_matid[adr : adr + num].ravel()
