@@ -1,5 +1,6 @@
 """Handles as a flex of their own (``BagSpec.handle_thickness``): split, ties, rendering, stiffness."""
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -56,8 +57,6 @@ def test_a_tied_copy_follows_set_positions_and_stays_at_its_vertex(scenes):
     two.set_positions(moved)
     copies = two.model.dof_bodyid[two.copy_dof[:, 0]]
     assert np.allclose(d.xpos[copies], moved[two.copy_of], atol=1e-9)
-    import mujoco
-
     for _ in range(100):  # 1 s standing
         mujoco.mj_step(two.model, d)
     gap = np.linalg.norm(d.xpos[copies] - d.xpos[two.vert_body[two.copy_of]], axis=1)

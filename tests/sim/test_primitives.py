@@ -156,16 +156,23 @@ def test_dilate_whose_fingers_stop_at_once_still_withdraws_cleanly(backend):
     assert out.data["left_moved_m"] < 0.005 and out.data["right_moved_m"] < 0.005
 
 
-def test_points_in_the_opening_are_read_on_the_camera_ray_at_the_rims_height(backend):
-    # The overhead camera is a pinhole 1.5 m up: a standing bag's rim 10 cm off its axis is
-    # seen 2.9 cm further out than it is, more than Dilate's 2 cm finger offset.
-    from sim.scene import project
+def _context_with_bag_at(backend, xy):
+    """A skill context on tier-1 seed 0's bag moved so its centre is at ``xy`` (m), off the camera's axis."""
     from sim.skills import SkillContext
 
     backend.reset(seed=0, tier=1)
     sc = backend.scene
-    sc.set_positions(sc.positions + np.array([0.10, 0.0, 0.0]) - np.array([*sc.positions[:, :2].mean(0), 0.0]))
-    ctx = SkillContext(scene=sc, ctl=backend.ctl, grippers=backend.grippers, camera=backend.camera)
+    sc.set_positions(sc.positions + np.array([*xy, 0.0]) - np.array([*sc.positions[:, :2].mean(0), 0.0]))
+    return SkillContext(scene=sc, ctl=backend.ctl, grippers=backend.grippers, camera=backend.camera)
+
+
+def test_points_in_the_opening_are_read_on_the_camera_ray_at_the_rims_height(backend):
+    # The overhead camera is a pinhole 1.5 m up: a standing bag's rim 10 cm off its axis is
+    # seen 2.9 cm further out than it is, more than Dilate's 2 cm finger offset.
+    from sim.scene import project
+
+    ctx = _context_with_bag_at(backend, (0.10, 0.0))
+    sc = ctx.scene
     rim = sc.positions[sc.mesh.rim_ring]
     centre = np.array([*rim[:, :2].mean(axis=0), rim[:, 2].max()])
     (pixel,) = project(centre[None, :], *backend.resolution)
@@ -179,13 +186,9 @@ def test_a_pixel_on_a_standing_handle_is_read_where_the_film_is(backend):
     # Pin-Pull's pull point is the film the pixel sees (a depth camera's reading), not the
     # table point under it: a handle top 45 cm up is seen well outside where it stands.
     from sim.scene import project
-    from sim.skills import SkillContext
 
-    backend.reset(seed=0, tier=1)
-    sc = backend.scene
-    sc.set_positions(sc.positions + np.array([0.10, 0.05, 0.0]) - np.array([*sc.positions[:, :2].mean(0), 0.0]))
-    ctx = SkillContext(scene=sc, ctl=backend.ctl, grippers=backend.grippers, camera=backend.camera)
-    x = sc.positions
+    ctx = _context_with_bag_at(backend, (0.10, 0.05))
+    x = ctx.scene.positions
     top = x[int(np.argmax(x[:, 2]))]
     assert top[2] > 0.4
     (pixel,) = project(top[None, :], *backend.resolution)
