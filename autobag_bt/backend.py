@@ -27,7 +27,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from autobag_bt.camera import CameraModel
-from autobag_bt.primitives import Primitive
+from autobag_bt.primitives import Arm, Primitive
 from autobag_bt.workspace import Workspace
 
 
@@ -63,12 +63,16 @@ class Outcome:
         status: How it ended.
         message: Human-readable detail, e.g. the refusal reason.
         data: Backend measurements worth logging (forces, distances moved, ...).
+        holding: The grippers holding the bag when it ended (a real gripper knows from
+            its jaw opening), or ``None`` where the backend does not say or never moved.
+            The second Pin-Pull reads it: a handle in a held gripper is hidden under it.
 
     """
 
     status: OutcomeStatus
     message: str = ""
     data: dict[str, Any] = field(default_factory=dict)
+    holding: frozenset[Arm] | None = None
 
     @property
     def ok(self) -> bool:

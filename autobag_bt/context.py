@@ -18,6 +18,7 @@ import numpy as np
 from autobag_bt.backend import Backend, BagCalibration, Observation
 from autobag_bt.params import PAPER, Parameters
 from autobag_bt.perception import PerceptionService, Segmentation
+from autobag_bt.primitives import Arm
 from autobag_bt.skills import ActionRecord, SkillRunner
 
 if TYPE_CHECKING:
@@ -106,6 +107,13 @@ class Context:
             assert self.calibration is not None
             self._metrics = (seg.index, compute_metrics(seg, self.calibration))
         return self._metrics[1]
+
+    def holding(self) -> frozenset[Arm]:
+        """The grippers holding the bag, as the latest action that reported it said (none if none did)."""
+        for record in reversed(self.skills.records):
+            if record.outcome is not None and record.outcome.holding is not None:
+                return record.outcome.holding
+        return frozenset()
 
     @property
     def camera(self):  # noqa: ANN201 - CameraModel

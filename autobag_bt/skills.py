@@ -56,7 +56,12 @@ class ActionRecord:
             "duration_s": None if self.finished is None else self.finished - self.started,
             "outcome": None
             if self.outcome is None
-            else {"status": self.outcome.status.value, "message": self.outcome.message, "data": self.outcome.data},
+            else {
+                "status": self.outcome.status.value,
+                "message": self.outcome.message,
+                "data": self.outcome.data,
+                "holding": None if self.outcome.holding is None else sorted(a.value for a in self.outcome.holding),
+            },
         }
 
 
@@ -197,7 +202,7 @@ class SkillRunner:
             outcome = self.backend.execute(handle.record.primitive, handle._token)
             if outcome.status is OutcomeStatus.PLANNING_ERROR and self.home_on_planning_error:
                 home = self.backend.home()
-                outcome = Outcome(outcome.status, outcome.message, {**outcome.data, "homed": home.ok})
+                outcome = Outcome(outcome.status, outcome.message, {**outcome.data, "homed": home.ok}, home.holding)
         except Exception as exc:  # a backend bug must not kill the trial: it is a fault outcome
             outcome = Outcome(OutcomeStatus.FAULT, f"backend raised {type(exc).__name__}: {exc}")
         self._finish(handle, outcome)

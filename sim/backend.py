@@ -22,7 +22,7 @@ import numpy as np
 
 from autobag_bt.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
 from autobag_bt.camera import CameraModel
-from autobag_bt.primitives import Lift, Primitive
+from autobag_bt.primitives import Arm, Lift, Primitive
 from autobag_bt.workspace import Workspace
 from sim import metrics
 from sim.air import AirModel, AirParams, FrictionParams, TableFriction
@@ -341,7 +341,7 @@ class MujocoBackend:
             self_collision=bool(self.scene.model.flex_selfcollide[self.scene.flex]),
         )
         self._set_phase("settle")
-        return Outcome(status, message, data)
+        return Outcome(status, message, data, self._holding())
 
     def home(self) -> Outcome:
         """Open both grippers and move them home."""
@@ -353,8 +353,11 @@ class MujocoBackend:
             ctx.home()
         except (PlanningError, PhysicsError, CancelledError) as e:
             self._teleport_home()
-            return Outcome(OutcomeStatus.DONE, f"homed directly after: {e}")
-        return Outcome(OutcomeStatus.DONE)
+            return Outcome(OutcomeStatus.DONE, f"homed directly after: {e}", holding=self._holding())
+        return Outcome(OutcomeStatus.DONE, holding=self._holding())
+
+    def _holding(self) -> frozenset[Arm]:
+        return frozenset(Arm(a) for a, g in self.grippers.items() if g.grasp is not None)
 
     def stop(self) -> None:
         """Stop the running primitive at its next physics step (thread-safe, idempotent)."""

@@ -18,7 +18,7 @@ from autobag_bt.backend import BagCalibration, CancelToken, Observation, Outcome
 from autobag_bt.camera import CameraModel
 from autobag_bt.context import Context
 from autobag_bt.perception import OraclePerception, PerceptionService, Segmentation
-from autobag_bt.primitives import Primitive
+from autobag_bt.primitives import Arm, Primitive
 from autobag_bt.skills import SkillRunner
 from autobag_bt.workspace import Workspace
 from tests import segmentations as S
@@ -37,6 +37,10 @@ class ScriptedBackend:
         outcomes: Primitive kind -> list of outcome statuses consumed per call
             (``DONE`` once empty). A non-DONE outcome leaves the state unchanged.
         block: Make ``execute`` wait until cancelled (interrupt tests).
+
+    Attributes:
+        holding: Reported as :attr:`Outcome.holding` of every executed primitive (set it
+            to script which grippers hold the bag; ``None``: not reported).
     """
 
     name = "scripted"
@@ -61,6 +65,7 @@ class ScriptedBackend:
         self._workspace = Workspace()
         self.block = block
         self.executed: list[Primitive] = []
+        self.holding: frozenset[Arm] | None = None
         self.history: list[str] = [initial]
         self.stopped = 0
         self.homed = 0
@@ -106,11 +111,12 @@ class ScriptedBackend:
             if nxt is not None:
                 self.state = nxt
                 self.history.append(nxt)
-        return Outcome(status)
+        return Outcome(status, holding=self.holding)
 
     def home(self) -> Outcome:  # noqa: D102
         self.homed += 1
-        return Outcome(OutcomeStatus.DONE)
+        self.holding = None if self.holding is None else frozenset()  # home opens the grippers
+        return Outcome(OutcomeStatus.DONE, holding=self.holding)
 
     def stop(self) -> None:  # noqa: D102
         self.stopped += 1

@@ -90,6 +90,32 @@ def test_pin_pull_arm_parameter_chooses_the_pulling_side():
     assert p.pull_arm is Arm.RIGHT and p.pull[0] > p.pin[0]
 
 
+def _second_pull(holding):
+    """The right Pin-Pull after a left one, with one handle in view (the held one hidden)."""
+    states = {"one": S.bag_with_handles(handle_centres=((120, 100),)).labels}
+    backend = ScriptedBackend(states, "one")
+    backend.holding = holding
+    ctx = make_context(backend)
+    leaves = [A.PinPullAction(name="left"), A.PinPullAction(name="right")]
+    leaves[1].setup_ports(port_remappings={"pull_arm": py_trees.ports.CONST_PREFIX + "right"})
+    for leaf in leaves:
+        leaf.setup(context=ctx)
+        py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+    return backend.executed[1]
+
+
+def test_second_pin_pull_takes_the_free_handle_when_the_other_gripper_holds():
+    p = _second_pull(frozenset({Arm.LEFT}))
+    assert p.pull_arm is Arm.RIGHT
+    assert abs(p.pull[0] - 120) <= 2 and abs(p.pull[1] - 100) <= 2
+
+
+def test_second_pin_pull_takes_the_bag_end_when_nothing_is_held():
+    # The paper's rule: fewer than two handles in view -> the bag's ends (here the right one).
+    p = _second_pull(None)
+    assert p.pull[0] > 190
+
+
 def test_insert_targets_lie_inside_the_opening():
     _, backend = run_leaf(A.InsertObjectsAction(), "ready")
     targets = backend.executed[0].targets

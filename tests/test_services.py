@@ -6,10 +6,10 @@ import pytest
 from autobag_bt.backend import CancelToken, Outcome, OutcomeStatus, UnknownBackendError, load_backend
 from autobag_bt.camera import CameraModel
 from autobag_bt.perception import OraclePerception, PerceptionService, load_model
-from autobag_bt.primitives import ALL_PRIMITIVES, Dilate, Fold, Lift, Recenter, Shake
+from autobag_bt.primitives import ALL_PRIMITIVES, Arm, Dilate, Fold, Lift, Recenter, Shake
 from autobag_bt.skills import SkillRunner
 from autobag_bt.workspace import Workspace
-from tests.doubles import ScriptedBackend, bag_states
+from tests.doubles import ScriptedBackend, bag_states, make_context
 
 
 def backend(**kw):
@@ -57,6 +57,21 @@ def test_planning_error_sends_the_robot_home_and_goes_on():
     assert runner.run(Shake(point=(128.0, 128.0))).status is OutcomeStatus.PLANNING_ERROR
     assert b.homed == 1
     assert runner.run(Shake(point=(128.0, 128.0))).ok
+
+
+def test_holding_follows_the_latest_report_and_homing_empties_it():
+    b = backend(outcomes={"Lift": [OutcomeStatus.PLANNING_ERROR]})
+    ctx = make_context(b)
+    assert ctx.holding() == frozenset()
+    b.holding = frozenset({Arm.LEFT})
+    ctx.skills.run(Shake(point=(128.0, 128.0)))
+    assert ctx.holding() == {Arm.LEFT}
+    ctx.skills.run(Shake(point=(-500.0, 10.0)))  # refused: never moved, reports nothing
+    assert ctx.holding() == {Arm.LEFT}
+    outcome = ctx.skills.run(Lift())  # planning error: the protocol sends the robot home
+    assert outcome.data["homed"] and outcome.holding == frozenset()
+    assert ctx.holding() == frozenset()
+    assert ctx.skills.records[-1].to_dict()["outcome"]["holding"] == []
 
 
 def test_backend_exception_becomes_a_fault_outcome():

@@ -191,7 +191,14 @@ class DilateAction(PrimitiveAction):
 
 @register_node(NodeKind.ACTION, name="PinPull")
 class PinPullAction(PrimitiveAction):
-    """Pin-Pull: pin one handle (or bag end), grasp the other with ``pull_arm`` and lift to h."""
+    """Pin-Pull: pin one handle (or bag end), grasp the other with ``pull_arm`` and lift to h.
+
+    The paper's points (:func:`~autobag_bt.grasping.pin_pull_points`): both handle
+    centres, or the bag's two ends when fewer than two handles are in view. After the
+    first Pin-Pull its gripper hides the handle it holds; when the backend reports that
+    the other gripper holds the bag, a lone handle in view is the free one and is pulled
+    instead of a bag end (which may lie beside the held gripper).
+    """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
         "pull_arm": ParamInfo(str, default_value="left", choices=("left", "right"), description="Arm that pulls."),
@@ -200,9 +207,15 @@ class PinPullAction(PrimitiveAction):
     }
 
     def make_primitive(self) -> Primitive:  # noqa: D102
-        pts = grasping.pin_pull_points(self.ctx.segmentation())
+        seg = self.ctx.segmentation()
+        pts = grasping.pin_pull_points(seg)
         arm = Arm(self.get_input("pull_arm"))
         pull, pin = (pts.left_point, pts.right_point) if arm is Arm.LEFT else (pts.right_point, pts.left_point)
+        other = Arm.RIGHT if arm is Arm.LEFT else Arm.LEFT
+        if pts.source != "handles" and other in self.ctx.holding():
+            free = grasping.visible_handles(seg)
+            if free:
+                pull = free[0].centre
         return PinPull(
             pin=pin,
             pull=pull,
