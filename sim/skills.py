@@ -87,6 +87,11 @@ DILATE_EASE = 0.01
 most as far as they spread: the two must stay apart)."""
 PULL_SPEED = 0.10
 """Speed (m/s) of Pin-Pull's pull."""
+PULL_CLEARANCE = 0.09
+"""Horizontal distance (m) the pulling wrist keeps from the wrist of a gripper already
+holding the bag: the arm model's 6 cm wrist gap and 3 cm to spare."""
+PULL_MIN_TILT = math.radians(45.0)
+"""Least angle (rad) of the pulling tool with the table when it tilts away from the held gripper."""
 DROP_TIMESTEP = 2e-3
 """Physics step (s) while a released object falls into the bag (notes: 5 ms lets it through the film)."""
 LIFT_SPEED = 0.3
@@ -569,6 +574,27 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
     ctx.ctl.wait(0.3)
 
 
+def _pull_frame(ctx: SkillContext, pull_xy: np.ndarray, holder: Gripper | None) -> np.ndarray:
+    """Tool frame of Pin-Pull's grasp: top down, or tilted away from a gripper that holds the bag close by.
+
+    After the first Pin-Pull a folded mouth can leave the second handle ~5 cm from the
+    held one (tier-1 seed 9, real-film handles): top down, the descending wrist would pass
+    within the arm model's wrist gap of the holding gripper's and the pull is refused.
+    Tilting the tool away from it moves the wrist out by ``WRIST_OFFSET * cos(tilt)``.
+    """
+    heading = ctx.outward(pull_xy)
+    if holder is None:
+        return tool_frame(heading)
+    held_wrist = holder.pos + holder.rot[:, 2] * WRIST_OFFSET
+    away = pull_xy - held_wrist[:2]
+    dist = float(np.linalg.norm(away))
+    if dist >= PULL_CLEARANCE or dist < 1e-6:
+        return tool_frame(heading)
+    tilt = max(PULL_MIN_TILT, math.acos(min(1.0, (PULL_CLEARANCE - dist) / WRIST_OFFSET)))
+    ctx.data["pull_tilt_deg"] = round(math.degrees(tilt), 1)
+    return tool_frame(math.atan2(away[1], away[0]), tilt)
+
+
 def pin_pull(ctx: SkillContext, p: PinPull) -> None:
     """One gripper pins the bag, the other grasps and lifts to h or the torque limit, and keeps holding."""
     pull_arm = p.pull_arm.value
@@ -592,12 +618,12 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
         fr.extra_normal = extra
         ctx.data["pinned_vertices"] = int(under.sum())
     try:
-        heading = ctx.outward(pull_xy)
+        rot = _pull_frame(ctx, pull_xy, pin if pin.grasp is not None else None)
         # At table height, as in the paper, where the film lies there; a handle standing up
         # (the sim's film is stiffer than real film, so a standing bag's handles do not flop
         # onto the table) is grasped where it is, as a depth camera would place the jaws.
         grasp_z = max(GRASP_Z, pull_top - HANDLE_GRASP_DEPTH)
-        ctx.grasp({pull_arm: (pull_xy, tool_frame(heading))}, heights={pull_arm: grasp_z})
+        ctx.grasp({pull_arm: (pull_xy, rot)}, heights={pull_arm: grasp_z})
         g = ctx.grippers[pull_arm]
         layers0 = g.grasp.n_layers if g.grasp else 0
         top = np.array([*pull_xy, grasp_z + p.height])

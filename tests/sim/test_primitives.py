@@ -11,9 +11,11 @@ from autobag_bt.backend import OutcomeStatus
 from autobag_bt.metrics import compute_metrics
 from autobag_bt.perception import SegClass, Segmentation
 from autobag_bt.primitives import Arm
+from sim.backend import pixel_of
 from sim.demo import demo_primitive, hold_handles, opening_axes, opening_pixel
 from sim.metrics import self_intersections
-from sim.skills import INSERT_RESIST
+from sim.scene import WRIST_OFFSET
+from sim.skills import INSERT_RESIST, PULL_CLEARANCE
 from tests.sim.conftest import run
 
 pytestmark = pytest.mark.sim
@@ -90,6 +92,30 @@ def test_pin_pull_grasps_a_standing_handle_where_it_stands(backend):
     assert out.data["pull_grasp_z_m"] > 0.1
     g = backend.grippers["left"].grasp
     assert g is not None and handles[g.vertices].any()
+
+
+def test_second_pin_pull_reaches_film_beside_the_held_gripper(backend):
+    # A folded mouth can leave the second handle ~5 cm from the held one (tier-1 seed 9,
+    # real-film handles): top down, the descending wrist passed the holding one within the
+    # arm model's 6 cm and the pull was refused. It tilts away instead, and takes the film.
+    backend.reset(seed=0, tier=1)
+    first = run(backend, demo_primitive(backend, "PinPull", pull_arm=Arm.LEFT))
+    assert first.status is OutcomeStatus.DONE, first.message
+    assert first.holding == {Arm.LEFT}
+    held = backend.grippers["left"]
+    x = backend.positions()
+    gap = np.linalg.norm(x[:, :2] - held.pos[:2], axis=1)
+    beside = np.flatnonzero((gap > 0.04) & (gap < 0.05) & (x[:, 2] > 0.1))
+    assert len(beside), "no film stands 4-5 cm from the held gripper"
+    v = beside[np.argmax(x[beside, 2])]
+    p = demo_primitive(backend, "PinPull", pull_arm=Arm.RIGHT)
+    out = run(backend, type(p)(pin=p.pin, pull=pixel_of(backend, x[v, :2]), pull_arm=Arm.RIGHT))
+    assert out.status is OutcomeStatus.DONE, out.message
+    assert out.holding == {Arm.LEFT, Arm.RIGHT}
+    assert out.data["pull_tilt_deg"] < 90.0
+    right = backend.grippers["right"]
+    wrists = [g.pos + g.rot[:, 2] * WRIST_OFFSET for g in (held, right)]
+    assert np.linalg.norm(wrists[0][:2] - wrists[1][:2]) > PULL_CLEARANCE - 0.01
 
 
 def test_object_dropped_into_an_open_bag_stays_in_when_lifted(backend):
