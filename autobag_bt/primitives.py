@@ -252,20 +252,31 @@ class PinPull(Primitive):
 
     The pulling gripper keeps its grasp afterwards, so two Pin-Pulls leave both handles
     held for :class:`Lift`.
+
+    Attributes:
+        pin: Where the other gripper presses the bag onto the table, or ``None`` when it
+            already holds the bag (the second Pin-Pull) and pins by holding: it does not
+            move, so its point is neither sent nor checked.
+        pull: Where the pulling gripper grasps.
+        pull_arm: The pulling gripper.
+        height: Pull height h (m).
+        torque_limit: The pull stops at this wrist torque (N m).
+
     """
 
     kind: ClassVar[str] = "PinPull"
-    pin: Pixel
+    pin: Pixel | None
     pull: Pixel
     pull_arm: Arm = Arm.LEFT
     height: float = PAPER.pin_pull.height
     torque_limit: float = PAPER.pin_pull.torque_limit
 
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
-        return [self.pin, self.pull]
+        return [self.pull] if self.pin is None else [self.pin, self.pull]
 
     def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
-        return [(*_xy(camera, self.pin), 0.0), *_lifted(camera, self.pull, self.height)]
+        pin = [] if self.pin is None else [(*_xy(camera, self.pin), 0.0)]
+        return [*pin, *_lifted(camera, self.pull, self.height)]
 
 
 @dataclass(frozen=True)

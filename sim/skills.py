@@ -596,18 +596,22 @@ def _pull_frame(ctx: SkillContext, pull_xy: np.ndarray, holder: Gripper | None) 
 
 
 def pin_pull(ctx: SkillContext, p: PinPull) -> None:
-    """One gripper pins the bag, the other grasps and lifts to h or the torque limit, and keeps holding."""
+    """One gripper pins the bag, the other grasps and lifts to h or the torque limit, and keeps holding.
+
+    Without a pin point (``p.pin is None``: the other gripper holds the bag) nothing is pinned.
+    """
     pull_arm = p.pull_arm.value
     pin_arm = "right" if pull_arm == "left" else "left"
-    pin_xy = ctx.xy(p.pin)
     pull_xy, pull_top = ctx.surface_point(p.pull)
     if ctx.grippers[pull_arm].grasp is not None or ctx.grippers[pull_arm].held_object is not None:
         raise PlanningError(f"the pulling ({pull_arm}) gripper already holds something")
     pin = ctx.grippers[pin_arm]
-    pinning = pin.grasp is None and pin.held_object is None
+    pin_px = p.pin if pin.grasp is None and pin.held_object is None else None
+    pinning = pin_px is not None
     fr = ctx.ctl.friction
-    if pinning:
+    if pin_px is not None:
         # A held gripper already anchors its side; a free one presses the film onto the table.
+        pin_xy = ctx.xy(pin_px)
         pin.set_finger_contacts(True)
         ctx.approach({pin_arm: (np.array([*pin_xy, 0.006]), tool_frame(0.0))})
         x = ctx.scene.positions

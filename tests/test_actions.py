@@ -108,12 +108,13 @@ def test_second_pin_pull_takes_the_free_handle_when_the_other_gripper_holds():
     p = _second_pull(frozenset({Arm.LEFT}))
     assert p.pull_arm is Arm.RIGHT
     assert abs(p.pull[0] - 120) <= 2 and abs(p.pull[1] - 100) <= 2
+    assert p.pin is None  # the holding gripper pins by holding: its point is not sent
 
 
 def test_second_pin_pull_takes_the_bag_end_when_nothing_is_held():
     # The paper's rule: fewer than two handles in view -> the bag's ends (here the right one).
     p = _second_pull(None)
-    assert p.pull[0] > 190
+    assert p.pull[0] > 190 and p.pin is not None and p.pin[0] < 70
 
 
 def test_insert_targets_lie_inside_the_opening():

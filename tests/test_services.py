@@ -6,7 +6,7 @@ import pytest
 from autobag_bt.backend import CancelToken, Outcome, OutcomeStatus, UnknownBackendError, load_backend
 from autobag_bt.camera import CameraModel
 from autobag_bt.perception import OraclePerception, PerceptionService, load_model
-from autobag_bt.primitives import ALL_PRIMITIVES, Arm, Dilate, Fold, Lift, Recenter, Shake
+from autobag_bt.primitives import ALL_PRIMITIVES, Arm, Dilate, Fold, Lift, PinPull, Recenter, Shake
 from autobag_bt.skills import SkillRunner
 from autobag_bt.workspace import Workspace
 from tests.doubles import ScriptedBackend, bag_states, make_context
@@ -112,6 +112,9 @@ def test_workspace_checks_every_point_a_primitive_visits():
     assert "outside" in ws.check(Lift(height=0.9), cam)
     wide = Dilate(left=(70.0, 60.0), right=(90.0, 60.0), distance=0.5)
     assert "outside" in ws.check(wide, cam)
+    # A pin point off the table is refused; a holding gripper's (no pin point) is not visited.
+    assert "outside" in ws.check(PinPull(pin=(1.0, 60.0), pull=(80.0, 60.0)), cam)
+    assert ws.check(PinPull(pin=None, pull=(80.0, 60.0)), cam) is None
 
 
 def test_every_primitive_serialises_with_its_kind():

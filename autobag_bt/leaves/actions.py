@@ -197,7 +197,8 @@ class PinPullAction(PrimitiveAction):
     centres, or the bag's two ends when fewer than two handles are in view. After the
     first Pin-Pull its gripper hides the handle it holds; when the backend reports that
     the other gripper holds the bag, a lone handle in view is the free one and is pulled
-    instead of a bag end (which may lie beside the held gripper).
+    instead of a bag end (which may lie beside the held gripper), and the holding gripper
+    pins by holding (no pin point: it does not move, so its point is not checked either).
     """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
@@ -212,12 +213,13 @@ class PinPullAction(PrimitiveAction):
         arm = Arm(self.get_input("pull_arm"))
         pull, pin = (pts.left_point, pts.right_point) if arm is Arm.LEFT else (pts.right_point, pts.left_point)
         other = Arm.RIGHT if arm is Arm.LEFT else Arm.LEFT
-        if pts.source != "handles" and other in self.ctx.holding():
+        holding = other in self.ctx.holding()
+        if holding and pts.source != "handles":
             free = grasping.visible_handles(seg)
             if free:
                 pull = free[0].centre
         return PinPull(
-            pin=pin,
+            pin=None if holding else pin,
             pull=pull,
             pull_arm=arm,
             height=self.get_input("height"),
