@@ -24,6 +24,7 @@ Data collection: :func:`sample_on_bag` (Rotate, Compress), :func:`sample_on_boun
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -459,6 +460,34 @@ def pin_pull_points(seg: Segmentation, min_handle_pixels: int = PAPER.thresholds
         return PinPullPoints(a, b, "handles")
     left, right = flip_points(seg)
     return PinPullPoints(left, right, "endpoints")
+
+
+def first_reachable(
+    start: Pixel, toward: Pixel, reachable: Callable[[Pixel], bool], step_px: float = 1.0
+) -> Pixel | None:
+    """The first point on the segment from ``start`` to ``toward`` that ``reachable`` accepts.
+
+    Pin-Pull's pin is the bag's far end, which an insertion can push past the table's
+    edge while the pull point stays in reach (tier-1 seed 3: pin 46 cm out, workspace
+    44 cm); pinning the bag a little further in serves the same purpose.
+
+    Args:
+        start: Where to begin (returned if reachable).
+        toward: Where to end (the last point tried).
+        reachable: Whether the robot may go to a pixel (e.g. the workspace check).
+        step_px: Spacing of the points tried.
+
+    Returns:
+        The point, or ``None`` if none on the segment is reachable.
+
+    """
+    a, b = np.asarray(start, float), np.asarray(toward, float)
+    n = max(1, math.ceil(float(np.linalg.norm(b - a)) / step_px))
+    for t in np.linspace(0.0, 1.0, n + 1):
+        p = _pixel(*(a + t * (b - a)))
+        if reachable(p):
+            return p
+    return None
 
 
 # --- data collection policy ------------------------------------------------------------------

@@ -117,6 +117,21 @@ def test_second_pin_pull_takes_the_bag_end_when_nothing_is_held():
     assert p.pull[0] > 190 and p.pin is not None and p.pin[0] < 70
 
 
+def test_pin_point_past_the_table_edge_moves_in_within_reach():
+    # The frame sees past the table's 70 cm depth: the right handle (the left arm's pin)
+    # lies beyond it, out of reach, while the left one (the pull) is within.
+    states = {"edge": S.bag_with_handles(handle_centres=((88, 80), (168, 240)), size=(140, 200)).labels}
+    backend = ScriptedBackend(states, "edge")
+    reach = backend.workspace.depth / 2 - backend.workspace.margin
+    assert abs(backend.camera.pixel_to_table((168, 240))[1]) > reach  # the premise
+    leaf, backend = run_leaf(A.PinPullAction(), "edge", states)
+    assert leaf.status == Status.SUCCESS
+    p = backend.executed[0]
+    assert abs(p.pull[0] - 88) <= 2 and abs(p.pull[1] - 80) <= 2
+    y = abs(backend.camera.pixel_to_table(p.pin)[1])
+    assert reach - 0.01 < y <= reach  # moved in toward the pull, just within reach
+
+
 def test_insert_targets_lie_inside_the_opening():
     _, backend = run_leaf(A.InsertObjectsAction(), "ready")
     targets = backend.executed[0].targets

@@ -401,3 +401,12 @@ def test_data_collection_choices_by_area():
     assert G.data_collection_choices(small, 0.5) == (Rotate.kind, Shake.kind, Compress.kind)
     assert G.data_collection_choices(big, big.area_ratio) == G.data_collection_choices(small, 0.5)  # "exceeds"
     assert G.data_collection_choices(big, 0.5) == ("Rotate", "Shake", "Fold", "Compress", "Flip")
+
+
+def test_first_reachable_walks_in_to_the_first_accepted_point_or_none():
+    def inside(p):
+        return p[0] <= 100.0
+
+    assert G.first_reachable((90.0, 5.0), (0.0, 5.0), inside) == (90.0, 5.0)
+    assert G.first_reachable((110.0, 5.0), (0.0, 5.0), inside) == (100.0, 5.0)
+    assert G.first_reachable((110.0, 5.0), (105.0, 5.0), inside) is None

@@ -199,6 +199,9 @@ class PinPullAction(PrimitiveAction):
     the other gripper holds the bag, a lone handle in view is the free one and is pulled
     instead of a bag end (which may lie beside the held gripper), and the holding gripper
     pins by holding (no pin point: it does not move, so its point is not checked either).
+    A pin point out of the workspace's reach (the bag pushed over the table's edge) moves
+    in toward the pull point until it is within reach
+    (:func:`~autobag_bt.grasping.first_reachable`).
     """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
@@ -218,6 +221,9 @@ class PinPullAction(PrimitiveAction):
             free = grasping.visible_handles(seg)
             if free:
                 pull = free[0].centre
+        if not holding:
+            ws, camera = self.ctx.backend.workspace, self.ctx.camera
+            pin = grasping.first_reachable(pin, pull, lambda p: ws.contains(*camera.pixel_to_table(p))) or pin
         return PinPull(
             pin=None if holding else pin,
             pull=pull,
