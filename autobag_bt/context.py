@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from autobag_bt.backend import Backend, BagCalibration, Observation
+from autobag_bt.backend import Backend, BagCalibration, Observation, OutcomeStatus
 from autobag_bt.params import PAPER, Parameters
 from autobag_bt.perception import PerceptionService, Segmentation
 from autobag_bt.primitives import Arm
@@ -109,10 +109,22 @@ class Context:
         return self._metrics[1]
 
     def holding(self) -> frozenset[Arm]:
-        """The grippers holding the bag, as the latest action that reported it said (none if none did)."""
+        """The grippers holding the bag after the latest action that moved the robot.
+
+        Refused actions never moved it and are skipped. An action whose outcome does not
+        say (``Outcome.holding`` is ``None``: a backend that does not report it, a fault,
+        a cancelled motion) leaves it unknown, which reads as none held, as does a trial
+        with no action yet: leaves then choose as the paper does.
+
+        Returns:
+            The holding grippers; empty if none or unknown.
+
+        """
         for record in reversed(self.skills.records):
-            if record.outcome is not None and record.outcome.holding is not None:
-                return record.outcome.holding
+            outcome = record.outcome
+            if outcome is None or outcome.status is OutcomeStatus.REFUSED:
+                continue
+            return outcome.holding or frozenset()
         return frozenset()
 
     @property

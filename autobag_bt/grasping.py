@@ -463,27 +463,33 @@ def pin_pull_points(seg: Segmentation, min_handle_pixels: int = PAPER.thresholds
 
 
 def first_reachable(
-    start: Pixel, toward: Pixel, reachable: Callable[[Pixel], bool], step_px: float = 1.0
+    start: Pixel,
+    toward: Pixel,
+    reachable: Callable[[Pixel], bool],
+    step_px: float = 1.0,
+    max_fraction: float = 0.5,
 ) -> Pixel | None:
-    """The first point on the segment from ``start`` to ``toward`` that ``reachable`` accepts.
+    """The first point from ``start`` toward ``toward`` that ``reachable`` accepts.
 
     Pin-Pull's pin is the bag's far end, which an insertion can push past the table's
     edge while the pull point stays in reach (tier-1 seed 3: pin 46 cm out, workspace
-    44 cm); pinning the bag a little further in serves the same purpose.
+    44 cm); pinning the bag a little further in serves the same purpose. The walk stops
+    ``max_fraction`` of the way, so a pin never comes near the pull.
 
     Args:
         start: Where to begin (returned if reachable).
-        toward: Where to end (the last point tried).
-        reachable: Whether the robot may go to a pixel (e.g. the workspace check).
+        toward: The direction's end.
+        reachable: Whether the robot may go to a pixel (e.g. on the bag and in the workspace).
         step_px: Spacing of the points tried.
+        max_fraction: How far along the segment the walk may go (0-1).
 
     Returns:
-        The point, or ``None`` if none on the segment is reachable.
+        The point, or ``None`` if none is reachable.
 
     """
     a, b = np.asarray(start, float), np.asarray(toward, float)
-    n = max(1, math.ceil(float(np.linalg.norm(b - a)) / step_px))
-    for t in np.linspace(0.0, 1.0, n + 1):
+    n = max(1, math.ceil(max_fraction * float(np.linalg.norm(b - a)) / step_px))
+    for t in np.linspace(0.0, max_fraction, n + 1):
         p = _pixel(*(a + t * (b - a)))
         if reachable(p):
             return p

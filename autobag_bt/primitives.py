@@ -31,6 +31,11 @@ class Arm(str, enum.Enum):
     LEFT = "left"
     RIGHT = "right"
 
+    @property
+    def other(self) -> Arm:
+        """The other gripper."""
+        return Arm.RIGHT if self is Arm.LEFT else Arm.LEFT
+
 
 @dataclass(frozen=True)
 class Primitive:

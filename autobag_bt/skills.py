@@ -202,7 +202,9 @@ class SkillRunner:
             outcome = self.backend.execute(handle.record.primitive, handle._token)
             if outcome.status is OutcomeStatus.PLANNING_ERROR and self.home_on_planning_error:
                 home = self.backend.home()
-                outcome = Outcome(outcome.status, outcome.message, {**outcome.data, "homed": home.ok}, home.holding)
+                # Home releases any grasp (Backend.home); a backend that does not say so still emptied them.
+                held = home.holding if home.holding is not None else (frozenset() if home.ok else None)
+                outcome = Outcome(outcome.status, outcome.message, {**outcome.data, "homed": home.ok}, held)
         except Exception as exc:  # a backend bug must not kill the trial: it is a fault outcome
             outcome = Outcome(OutcomeStatus.FAULT, f"backend raised {type(exc).__name__}: {exc}")
         self._finish(handle, outcome)

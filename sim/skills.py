@@ -580,13 +580,14 @@ def _pull_frame(ctx: SkillContext, pull_xy: np.ndarray, holder: Gripper | None) 
     After the first Pin-Pull a folded mouth can leave the second handle ~5 cm from the
     held one (tier-1 seed 9, real-film handles): top down, the descending wrist would pass
     within the arm model's wrist gap of the holding gripper's and the pull is refused.
-    Tilting the tool away from it moves the wrist out by ``WRIST_OFFSET * cos(tilt)``.
+    Tilting the tool away from it moves the wrist out by ``WRIST_OFFSET * cos(tilt)``:
+    :data:`PULL_CLEARANCE` from the held wrist, or 7 cm beyond the pull point at the
+    least tilt (:data:`PULL_MIN_TILT`) where that is not enough (a pull point within 2 cm).
     """
     heading = ctx.outward(pull_xy)
     if holder is None:
         return tool_frame(heading)
-    held_wrist = holder.pos + holder.rot[:, 2] * WRIST_OFFSET
-    away = pull_xy - held_wrist[:2]
+    away = pull_xy - holder.wrist[:2]
     dist = float(np.linalg.norm(away))
     if dist >= PULL_CLEARANCE or dist < 1e-6:
         return tool_frame(heading)
@@ -606,8 +607,9 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
     if ctx.grippers[pull_arm].grasp is not None or ctx.grippers[pull_arm].held_object is not None:
         raise PlanningError(f"the pulling ({pull_arm}) gripper already holds something")
     pin = ctx.grippers[pin_arm]
+    # No pin point: the other gripper holds the bag and pins by holding (if the caller was
+    # wrong and it holds nothing, the pull goes unpinned).
     pin_px = p.pin if pin.grasp is None and pin.held_object is None else None
-    pinning = pin_px is not None
     fr = ctx.ctl.friction
     if pin_px is not None:
         # A held gripper already anchors its side; a free one presses the film onto the table.
@@ -650,7 +652,7 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
         ctx.data["layers_after"] = g.grasp.n_layers if g.grasp else 0
     finally:
         fr.extra_normal = None
-    if pinning:
+    if pin_px is not None:
         pin.set_finger_contacts(False)
         ctx.ctl.move({pin_arm: (pin.pos + np.array([0, 0, 0.1]), pin.rot)}, speed=0.5)
         ctx.home((pin_arm,))

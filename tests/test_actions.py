@@ -10,7 +10,7 @@ from py_trees.common import Status
 from autobag_bt.backend import OutcomeStatus
 from autobag_bt.leaves import actions as A
 from autobag_bt.params import PAPER
-from autobag_bt.primitives import Arm
+from autobag_bt.primitives import Arm, Lift
 from tests import segmentations as S
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
@@ -117,6 +117,19 @@ def test_second_pin_pull_takes_the_bag_end_when_nothing_is_held():
     assert p.pull[0] > 190 and p.pin is not None and p.pin[0] < 70
 
 
+def test_pin_pull_by_an_arm_that_already_holds_sends_nothing_and_succeeds():
+    # A retried lift whose second pull failed without homing: the first arm still holds.
+    backend = ScriptedBackend(bag_states(), "flat")
+    backend.holding = frozenset({Arm.LEFT})
+    ctx = make_context(backend)
+    ctx.skills.run(Lift())  # any action that reports the left gripper holding
+    leaf = A.PinPullAction()
+    leaf.setup(context=ctx)
+    py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+    assert leaf.status == Status.SUCCESS and "already holds" in leaf.feedback_message
+    assert backend.kinds() == ["Lift"]
+
+
 def test_pin_point_past_the_table_edge_moves_in_within_reach():
     # The frame sees past the table's 70 cm depth: the right handle (the left arm's pin)
     # lies beyond it, out of reach, while the left one (the pull) is within.
@@ -130,6 +143,7 @@ def test_pin_point_past_the_table_edge_moves_in_within_reach():
     assert abs(p.pull[0] - 88) <= 2 and abs(p.pull[1] - 80) <= 2
     y = abs(backend.camera.pixel_to_table(p.pin)[1])
     assert reach - 0.01 < y <= reach  # moved in toward the pull, just within reach
+    assert S.seg(states["edge"]).bag[round(p.pin[1]), round(p.pin[0])]
 
 
 def test_insert_targets_lie_inside_the_opening():

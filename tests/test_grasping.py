@@ -409,4 +409,7 @@ def test_first_reachable_walks_in_to_the_first_accepted_point_or_none():
 
     assert G.first_reachable((90.0, 5.0), (0.0, 5.0), inside) == (90.0, 5.0)
     assert G.first_reachable((110.0, 5.0), (0.0, 5.0), inside) == (100.0, 5.0)
+    # at most halfway: (100, 5) is only reached past the middle of 110 -> 80
+    assert G.first_reachable((110.0, 5.0), (80.0, 5.0), inside, max_fraction=0.3) is None
+    assert G.first_reachable((110.0, 5.0), (80.0, 5.0), inside) == (100.0, 5.0)
     assert G.first_reachable((110.0, 5.0), (105.0, 5.0), inside) is None

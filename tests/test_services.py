@@ -74,6 +74,26 @@ def test_holding_follows_the_latest_report_and_homing_empties_it():
     assert ctx.skills.records[-1].to_dict()["outcome"]["holding"] == []
 
 
+def test_holding_is_unknown_hence_none_after_a_fault_or_a_silent_home():
+    class Silent(ScriptedBackend):
+        def home(self):  # homes (releasing any grasp) but does not say what it holds
+            self.homed += 1
+            return Outcome(OutcomeStatus.DONE)
+
+    b = Silent(bag_states(), "flat", outcomes={"Lift": [OutcomeStatus.PLANNING_ERROR]})
+    b.holding = frozenset({Arm.LEFT})
+    ctx = make_context(b)
+    ctx.skills.run(Shake(point=(128.0, 128.0)))
+    assert ctx.holding() == {Arm.LEFT}
+    assert ctx.skills.run(Lift()).holding == frozenset()  # homed: emptied though unreported
+    assert ctx.holding() == frozenset()
+    ctx.skills.run(Shake(point=(128.0, 128.0)))
+    assert ctx.holding() == {Arm.LEFT}
+    b.execute = lambda primitive, cancel: 1 / 0  # a backend bug: a fault, state unknown
+    assert ctx.skills.run(Shake(point=(128.0, 128.0))).status is OutcomeStatus.FAULT
+    assert ctx.holding() == frozenset()
+
+
 def test_backend_exception_becomes_a_fault_outcome():
     class Broken(ScriptedBackend):
         def execute(self, primitive, cancel: CancelToken) -> Outcome:

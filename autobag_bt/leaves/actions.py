@@ -23,6 +23,7 @@ from autobag_bt.primitives import (
     InsertObjects,
     Lift,
     PinPull,
+    Pixel,
     Primitive,
     Recenter,
     Rotate,
@@ -200,8 +201,10 @@ class PinPullAction(PrimitiveAction):
     instead of a bag end (which may lie beside the held gripper), and the holding gripper
     pins by holding (no pin point: it does not move, so its point is not checked either).
     A pin point out of the workspace's reach (the bag pushed over the table's edge) moves
-    in toward the pull point until it is within reach
-    (:func:`~autobag_bt.grasping.first_reachable`).
+    in toward the pull point, on the bag and at most halfway, until it is within reach
+    (:func:`~autobag_bt.grasping.first_reachable`). If ``pull_arm`` already holds the bag
+    (a retried lift whose second pull failed without homing), nothing is sent and the
+    leaf succeeds.
     """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
@@ -210,20 +213,29 @@ class PinPullAction(PrimitiveAction):
         "torque_limit": ParamInfo(float, default_value=P.pin_pull.torque_limit, minimum=0.0, maximum=5.0, unit="N m"),
     }
 
+    def satisfied(self) -> str | None:  # noqa: D102
+        arm = Arm(self.get_input("pull_arm"))
+        return f"the {arm.value} gripper already holds the bag" if arm in self.ctx.holding() else None
+
     def make_primitive(self) -> Primitive:  # noqa: D102
         seg = self.ctx.segmentation()
         pts = grasping.pin_pull_points(seg)
         arm = Arm(self.get_input("pull_arm"))
         pull, pin = (pts.left_point, pts.right_point) if arm is Arm.LEFT else (pts.right_point, pts.left_point)
-        other = Arm.RIGHT if arm is Arm.LEFT else Arm.LEFT
-        holding = other in self.ctx.holding()
+        holding = arm.other in self.ctx.holding()
         if holding and pts.source != "handles":
             free = grasping.visible_handles(seg)
             if free:
                 pull = free[0].centre
         if not holding:
-            ws, camera = self.ctx.backend.workspace, self.ctx.camera
-            pin = grasping.first_reachable(pin, pull, lambda p: ws.contains(*camera.pixel_to_table(p))) or pin
+            ws, camera, bag = self.ctx.backend.workspace, self.ctx.camera, seg.bag
+
+            def pinnable(p: Pixel) -> bool:
+                u, v = round(p[0]), round(p[1])
+                on_bag = 0 <= v < bag.shape[0] and 0 <= u < bag.shape[1] and bool(bag[v, u])
+                return on_bag and ws.contains(*camera.pixel_to_table(p))
+
+            pin = grasping.first_reachable(pin, pull, pinnable) or pin
         return PinPull(
             pin=None if holding else pin,
             pull=pull,

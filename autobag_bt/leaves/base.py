@@ -95,10 +95,15 @@ class PrimitiveAction(ContextLeaf):
     def __init__(self, name: str = "", **kwargs: Any) -> None:
         super().__init__(name=name, **kwargs)
         self.handle: SkillHandle | None = None
+        self._done_already: str | None = None
 
     def make_primitive(self) -> Primitive:
         """Build the primitive from the current frame and the parameters."""
         raise NotImplementedError
+
+    def satisfied(self) -> str | None:
+        """Why there is nothing to do (the leaf then succeeds and sends nothing), or ``None``."""
+        return None
 
     def initialise(self) -> None:
         """Choose grasp points and start the primitive."""
@@ -106,6 +111,10 @@ class PrimitiveAction(ContextLeaf):
         from autobag_bt.grasping import NoGraspPointError
 
         self.handle = None
+        self._done_already = self.satisfied()
+        if self._done_already is not None:
+            self.feedback_message = f"nothing to do: {self._done_already}"
+            return
         try:
             primitive = self.make_primitive()
         except NoGraspPointError as e:
@@ -126,6 +135,8 @@ class PrimitiveAction(ContextLeaf):
 
     def update(self) -> Status:
         """Poll the primitive."""
+        if self._done_already is not None:
+            return Status.SUCCESS
         if self.handle is None:
             return Status.FAILURE
         outcome = self.handle.outcome

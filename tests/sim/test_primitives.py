@@ -14,7 +14,6 @@ from autobag_bt.primitives import Arm
 from sim.backend import pixel_of
 from sim.demo import demo_primitive, hold_handles, opening_axes, opening_pixel
 from sim.metrics import self_intersections
-from sim.scene import WRIST_OFFSET
 from sim.skills import INSERT_RESIST, PULL_CLEARANCE
 from tests.sim.conftest import run
 
@@ -112,10 +111,9 @@ def test_second_pin_pull_reaches_film_beside_the_held_gripper(backend):
     out = run(backend, type(p)(pin=p.pin, pull=pixel_of(backend, x[v, :2]), pull_arm=Arm.RIGHT))
     assert out.status is OutcomeStatus.DONE, out.message
     assert out.holding == {Arm.LEFT, Arm.RIGHT}
-    assert out.data["pull_tilt_deg"] < 90.0
+    assert 45.0 <= out.data["pull_tilt_deg"] < 85.0  # tilted (top down is 90)
     right = backend.grippers["right"]
-    wrists = [g.pos + g.rot[:, 2] * WRIST_OFFSET for g in (held, right)]
-    assert np.linalg.norm(wrists[0][:2] - wrists[1][:2]) > PULL_CLEARANCE - 0.01
+    assert np.linalg.norm(held.wrist[:2] - right.wrist[:2]) > PULL_CLEARANCE - 0.01
 
 
 def test_object_dropped_into_an_open_bag_stays_in_when_lifted(backend):
