@@ -119,11 +119,16 @@ def _bag(seg: Segmentation) -> tuple[np.ndarray, Pixel]:
     return mask, _centroid(mask)
 
 
-def _nearest_on(mask: np.ndarray, p: Pixel) -> Pixel:
-    """``p`` if its pixel is on ``mask``, else the centre of the nearest mask pixel (Euclidean)."""
+def on_mask(mask: np.ndarray, p: Pixel) -> bool:
+    """Whether the pixel containing ``p`` is inside the image and set in ``mask``."""
     h, w = mask.shape
     u, v = round(p[0]), round(p[1])
-    if 0 <= u < w and 0 <= v < h and mask[v, u]:
+    return bool(0 <= u < w and 0 <= v < h and mask[v, u])
+
+
+def _nearest_on(mask: np.ndarray, p: Pixel) -> Pixel:
+    """``p`` if its pixel is on ``mask``, else the centre of the nearest mask pixel (Euclidean)."""
+    if on_mask(mask, p):
         return p
     pts = cv2.findNonZero(mask).reshape(-1, 2)
     i = int(np.argmin(((pts - np.asarray(p)) ** 2).sum(axis=1)))

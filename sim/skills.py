@@ -601,8 +601,7 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
 
     Without a pin point (``p.pin is None``: the other gripper holds the bag) nothing is pinned.
     """
-    pull_arm = p.pull_arm.value
-    pin_arm = "right" if pull_arm == "left" else "left"
+    pull_arm, pin_arm = p.pull_arm.value, p.pull_arm.other.value
     pull_xy, pull_top = ctx.surface_point(p.pull)
     if ctx.grippers[pull_arm].grasp is not None or ctx.grippers[pull_arm].held_object is not None:
         raise PlanningError(f"the pulling ({pull_arm}) gripper already holds something")

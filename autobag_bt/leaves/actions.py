@@ -231,9 +231,7 @@ class PinPullAction(PrimitiveAction):
             ws, camera, bag = self.ctx.backend.workspace, self.ctx.camera, seg.bag
 
             def pinnable(p: Pixel) -> bool:
-                u, v = round(p[0]), round(p[1])
-                on_bag = 0 <= v < bag.shape[0] and 0 <= u < bag.shape[1] and bool(bag[v, u])
-                return on_bag and ws.contains(*camera.pixel_to_table(p))
+                return grasping.on_mask(bag, p) and ws.contains(*camera.pixel_to_table(p))
 
             pin = grasping.first_reachable(pin, pull, pinnable) or pin
         return PinPull(
