@@ -13,6 +13,7 @@ the primitive returns ``FAULT`` and the state from before it is restored.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import time
 from typing import Any
@@ -41,6 +42,10 @@ FRICTION_MODELS = {"own": FrictionParams(), "shared": FrictionParams(share_weigh
 """Named table-friction models (``--option friction=NAME``): ``own``, the default, caps each
 touching vertex at ``mu`` times its own weight; ``shared`` adds the rest of the bag's weight
 (see :class:`sim.air.FrictionParams`)."""
+REST_MAX = 3.0
+"""Longest wait (simulated s) after a primitive for the bag to come to rest before the next picture."""
+RESET_REST_MAX = 8.0
+"""Longest wait (simulated s) for a new initial state to come to rest before its tier is checked."""
 CONTACT_TIMESTEP = 5e-3
 """Physics step (s) of primitives whose fingers push or press the film."""
 CONTACT_PHASES = frozenset({"Dilate"})
@@ -224,6 +229,9 @@ class MujocoBackend:
             self._clear_scene()
             try:
                 initial_state(self, tier, rng, strength=1.0 + 0.5 * attempt)
+                # Classified at rest: a squeezed bag let go moves on for seconds, and the
+                # controller's first picture must show the state whose tier was checked.
+                self.ctl.settle(RESET_REST_MAX)
             except PhysicsError as e:  # this adjustment blew up: try the next one
                 last_error = e
                 continue
@@ -312,6 +320,8 @@ class MujocoBackend:
         try:
             skill_for(primitive)(ctx, primitive)
             ctx.home(tuple(a for a, g in self.grippers.items() if g.grasp is None and g.held_object is None))
+            # The next picture is of the bag at rest (grippers that hold keep holding).
+            ctx.data["settle_s"] = round(self.ctl.settle(REST_MAX), 2)
         except PlanningError as e:
             status, message = OutcomeStatus.PLANNING_ERROR, str(e)
             self._recover(ctx)
@@ -510,6 +520,8 @@ class MujocoBackend:
             ctx.home()
         except (PlanningError, PhysicsError, CancelledError):
             self._teleport_home()
+        with contextlib.suppress(PhysicsError, CancelledError):  # a dropped bag falls on: look once it rests
+            ctx.data["settle_s"] = round(self.ctl.settle(REST_MAX), 2)
 
     def _teleport_home(self) -> None:
         for g in self.grippers.values():

@@ -29,6 +29,12 @@ Pose = tuple[np.ndarray, np.ndarray]
 """A TCP pose: position (3,) and rotation matrix (3, 3)."""
 
 
+REST_SPEED = 0.01
+"""Speed (m/s) under which every film vertex must stay for the bag to count as at rest."""
+REST_HOLD = 0.3
+"""How long (s) the bag must stay under :data:`REST_SPEED` to count as at rest."""
+
+
 class PlanningError(RuntimeError):
     """A motion is unreachable or would collide; nothing moved."""
 
@@ -177,6 +183,30 @@ class Controller:
         """Hold every gripper still for ``duration`` seconds."""
         for _ in range(max(1, round(duration / self.scene.model.opt.timestep))):
             self.step()
+
+    def settle(self, max_time: float, speed: float = REST_SPEED, hold: float = REST_HOLD) -> float:
+        """Hold every gripper still until the bag is at rest, at most ``max_time`` seconds.
+
+        At rest: no film vertex faster than ``speed`` for ``hold`` seconds in a row. A
+        camera sees the bag once it has come to rest, as a robot that waits for the film
+        to stop moving would; the fixed waits inside the primitives end long before that
+        (a tier-1 state squeezed and let go moves for about 4 s).
+
+        Returns:
+            The simulated time waited (s); ``max_time`` (or a step more) if the bag did not
+            come to rest.
+
+        """
+        dt = self.scene.model.opt.timestep
+        waited = still = 0.0
+        while waited < max_time:
+            self.step()
+            waited += dt
+            fastest = float(np.linalg.norm(self.scene.velocities, axis=1).max())
+            still = still + dt if fastest < speed else 0.0
+            if still >= hold:
+                break
+        return waited
 
     # ----------------------------------------------------------------- motions
 

@@ -19,7 +19,7 @@ def test_registered_and_implements_the_protocol():
     b = load_backend("mujoco", bag="train2", resolution="160x120")
     try:
         assert isinstance(b, Backend) and b.name == "mujoco"
-        obs = b.reset(seed=3)
+        obs = b.reset(seed=3, tier=2)
         assert obs.rgb.shape == (120, 160, 3) and obs.rgb.dtype == np.uint8
         full = b.observe(uv=True, ground_truth=True)
         assert full.index == obs.index + 1
@@ -85,16 +85,16 @@ def test_planning_error_sends_the_grippers_home(backend):
 
 
 def test_same_seed_same_trial(backend):
-    a = backend.reset(seed=11, tier=3).rgb
+    a = backend.reset(seed=11, tier=2).rgb
     xa = backend.positions()
     out_a = run(backend, demo_primitive(backend, "Rotate"))
     pa = backend.positions()
-    b = backend.reset(seed=11, tier=3).rgb
+    b = backend.reset(seed=11, tier=2).rgb
     xb = backend.positions()
     out_b = run(backend, demo_primitive(backend, "Rotate"))
     assert np.array_equal(a, b) and np.array_equal(xa, xb)
     assert out_a.status == out_b.status and np.array_equal(pa, backend.positions())
-    c = backend.reset(seed=13, tier=3)  # (seed 12 has no tier-3 state: TierMismatchError, see docs/sim.md)
+    c = backend.reset(seed=13, tier=2)
     assert not np.array_equal(xa, backend.positions()) and c.index == 0
 
 
@@ -173,3 +173,33 @@ def test_table_friction_is_chosen_by_name_as_the_cli_option_passes_it():
         b.close()
     with pytest.raises(ValueError, match=r"friction must be one of \('own', 'shared'\), got 'coulomb'"):
         load_backend("mujoco", bag="train1", friction="coulomb")
+
+
+def test_a_new_state_is_at_rest_when_its_tier_is_checked(backend):
+    backend.reset(seed=1, tier=1)
+    x0 = backend.positions()
+    fastest = float(np.linalg.norm(backend.scene.velocities, axis=1).max())
+    backend.ctl.wait(2.0)
+    # Before the rest rule this state moved at up to 0.08 m/s and its A_CH fell from
+    # 0.41 to 0.22 in the next 4 s.
+    assert fastest < 0.01
+    assert float(np.abs(backend.positions() - x0).max()) < 0.01
+
+
+def test_settle_waits_for_rest_and_gives_up_at_its_limit(backend):
+    backend.reset(seed=1, tier=1)  # a state that stays at rest (seed 0's wobbles on)
+    assert backend.ctl.settle(2.0) < 1.0  # already at rest: the hold time and a twitch
+    pos = backend.positions()
+    pos[:, 2] += 0.05  # let go 5 cm above the table: it falls and moves for a while
+    backend.scene.set_positions(pos)
+    assert backend.ctl.settle(0.2) >= 0.2
+    waited = backend.ctl.settle(4.0)  # 2.4 s measured
+    assert 0.5 < waited < 4.0
+
+
+def test_a_primitive_ends_with_the_bag_at_rest(backend):
+    backend.reset(seed=0, tier=2)
+    out = run(backend, demo_primitive(backend, "Recenter"))
+    assert out.ok and 0.0 < out.data["settle_s"] <= 3.0
+    if out.data["settle_s"] < 3.0:
+        assert float(np.linalg.norm(backend.scene.velocities, axis=1).max()) < 0.01
