@@ -6,6 +6,10 @@ The paper sorts initial states into three tiers by eye:
 * Tier 2: expanded, slightly wrinkled, lying sideways (needs reorienting, then opening).
 * Tier 3: anything more complex, e.g. compressed with no visible handles.
 
+A state that is upright with its rim in view and A_CH already past A2 is in no tier
+(``tier`` 0, "already open"): a reset asked for any tier adjusts again rather than start
+a tier-3 trial with a bag that is ready for insertion.
+
 :func:`classify` makes that judgement from the simulator's ground truth: the opening's
 outward normal (rim polygon, :func:`sim.metrics.opening`), how much rim the overhead
 camera sees, and A_CH and S measured on the ground-truth labels exactly as the controller
@@ -54,7 +58,7 @@ class TierReport:
     """A classified state.
 
     Attributes:
-        tier: 1, 2 or 3.
+        tier: 1, 2 or 3; 0 for a bag already open (in no tier).
         tilt_deg: Angle of the opening normal from +z (0 up, 90 sideways, 180 down).
         rim_pixels: Rim pixels in the overhead labels.
         handle_pixels: Handle pixels in the overhead labels.
@@ -104,6 +108,10 @@ def classify(
     measured = {"tilt_deg": tilt, "rim_pixels": rim, "handle_pixels": handles, "hull_area_ratio": a_ch, "area_ratio": s}
     if tilt <= c.upward_deg and rim >= c.min_rim_pixels and a_ch < c.max_tier1_hull:
         return TierReport(1, reason=f"opening up ({tilt:.0f} deg), {rim} rim px, A_CH {a_ch:.2f} small", **measured)
+    if tilt <= c.upward_deg and rim >= c.min_rim_pixels:
+        # Upright with its rim in view and the hull past A2: open already, simpler than
+        # tier 1, not the "more complex" tier 3 (a crumpled bag that springs back upright).
+        return TierReport(0, reason=f"already open: opening up ({tilt:.0f} deg), A_CH {a_ch:.2f}", **measured)
     if abs(tilt - 90.0) <= c.sideways_deg and s >= c.min_tier2_area:
         return TierReport(2, reason=f"lying sideways ({tilt:.0f} deg), expanded (S {s:.2f})", **measured)
     why = []
@@ -115,6 +123,4 @@ def classify(
         why.append(f"rim hardly visible ({rim} px)")
     if handles == 0:
         why.append("no visible handles")
-    if tilt <= c.upward_deg and a_ch >= c.max_tier1_hull:
-        why.append(f"already open (A_CH {a_ch:.2f})")
     return TierReport(3, reason=", ".join(why) or "not tier 1 or 2", **measured)

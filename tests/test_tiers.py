@@ -35,7 +35,7 @@ def labels(rim_side, bag_px, handle_px=100):
     ("tilt", "side", "area", "handles", "tier", "why"),
     [
         (10, 32, 4_000, 100, 1, "opening up"),  # A_CH 31^2 / 5000 = 0.19
-        (10, 60, 4_000, 100, 3, "already open"),  # A_CH 0.70: too open for tier 1
+        (10, 60, 4_000, 100, 0, "already open"),  # A_CH 0.70: too open for tier 1, in no tier
         (10, 0, 4_000, 100, 3, "rim hardly visible"),
         (85, 22, 7_000, 100, 2, "lying sideways"),
         (95, 22, 3_000, 100, 3, "compressed"),  # sideways but not expanded
