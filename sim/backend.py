@@ -321,6 +321,7 @@ class MujocoBackend:
             skill_for(primitive)(ctx, primitive)
             ctx.home(tuple(a for a, g in self.grippers.items() if g.grasp is None and g.held_object is None))
             # The next picture is of the bag at rest (grippers that hold keep holding).
+            self._set_phase("settle")
             ctx.data["settle_s"] = round(self.ctl.settle(REST_MAX), 2)
         except PlanningError as e:
             status, message = OutcomeStatus.PLANNING_ERROR, str(e)
@@ -473,7 +474,8 @@ class MujocoBackend:
         on = self.self_collision == "always" or (self.self_collision == "auto" and phase in SELF_COLLISION_PHASES)
         m.flex_selfcollide[list(self.scene.flexes)] = _SELFCOLLIDE_ON if on else 0
         # InsertObjects refines the step itself around each drop (sim.skills.DROP_TIMESTEP).
-        if phase == Lift.kind and self.objects_in_bag() > 0 or phase in CONTACT_PHASES:
+        # Settling keeps the finer step while objects are in the bag (a held bag swings on).
+        if phase in (Lift.kind, "settle") and self.objects_in_bag() > 0 or phase in CONTACT_PHASES:
             m.opt.timestep = CONTACT_TIMESTEP
         else:
             m.opt.timestep = TIMESTEP
@@ -520,6 +522,7 @@ class MujocoBackend:
             ctx.home()
         except (PlanningError, PhysicsError, CancelledError):
             self._teleport_home()
+        self._set_phase("settle")
         with contextlib.suppress(PhysicsError, CancelledError):  # a dropped bag falls on: look once it rests
             ctx.data["settle_s"] = round(self.ctl.settle(REST_MAX), 2)
 
