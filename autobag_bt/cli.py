@@ -16,7 +16,7 @@ import py_trees
 
 from autobag_bt import __version__
 
-EXIT_OK, EXIT_RUN_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_RUN_FAILURE, EXIT_BAD_INPUT, EXIT_TRIAL_ERROR = 0, 1, 2, 3
 
 
 class BadInputError(Exception):
@@ -125,6 +125,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     except TrialSetupError as e:
         raise BadInputError(str(e)) from e
     print(f"run directory: {out}  (result.json, log.jsonl, steps/, trial.mp4)")
+    if result.status == "error":  # no trial ran to its end (the reset failed, a crash)
+        print(f"autobag-bt run: the trial could not run: {result.message}", file=sys.stderr)
+        return EXIT_TRIAL_ERROR
     return EXIT_OK if result.status == "success" else EXIT_RUN_FAILURE
 
 

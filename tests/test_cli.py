@@ -201,3 +201,21 @@ def test_evaluate_reports_progress_on_the_stderr_of_the_call(tmp_path, scripted_
     lines = [x for x in capsys.readouterr().err.splitlines() if x.startswith("[")]
     assert [x.split()[0] for x in lines] == ["[1/2", "[2/2"]
     assert "tier 1 seed 0" in lines[0] and "tier 1 seed 1" in lines[1]
+
+
+def test_run_whose_reset_fails_exits_3_and_says_why(tmp_path, monkeypatch, capsys):
+    # A seed with no state of its tier (the sim's TierMismatchError): no trial ran, which
+    # is not a trial that failed; `make run` must not pass it off as one.
+    class NoState(TruthBackend):
+        def reset(self, seed=None, tier=None):
+            raise RuntimeError("no tier-3 state in 8 attempts for seed 0")
+
+    monkeypatch.setattr(
+        backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: NoState(bag_states(), "upward"))}
+    )
+    out = tmp_path / "run"
+    rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+    assert rc == 3
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "error" and "no tier-3 state" in result["message"]
+    assert "could not run" in capsys.readouterr().err
