@@ -320,9 +320,7 @@ class MujocoBackend:
         try:
             skill_for(primitive)(ctx, primitive)
             ctx.home(tuple(a for a, g in self.grippers.items() if g.grasp is None and g.held_object is None))
-            # The next picture is of the bag at rest (grippers that hold keep holding).
-            self._set_phase("settle")
-            ctx.data["settle_s"] = round(self.ctl.settle(REST_MAX), 2)
+            self._come_to_rest(ctx)  # a slip or fault while it settles is this primitive's outcome
         except PlanningError as e:
             status, message = OutcomeStatus.PLANNING_ERROR, str(e)
             self._recover(ctx)
@@ -522,9 +520,13 @@ class MujocoBackend:
             ctx.home()
         except (PlanningError, PhysicsError, CancelledError):
             self._teleport_home()
-        self._set_phase("settle")
         with contextlib.suppress(PhysicsError, CancelledError):  # a dropped bag falls on: look once it rests
-            ctx.data["settle_s"] = round(self.ctl.settle(REST_MAX), 2)
+            self._come_to_rest(ctx)
+
+    def _come_to_rest(self, ctx: SkillContext) -> None:
+        """Let the bag come to rest before the next picture (grippers that hold keep holding)."""
+        self._set_phase("settle")
+        ctx.data["settle_s"] = round(self.ctl.settle(REST_MAX), 2)
 
     def _teleport_home(self) -> None:
         for g in self.grippers.values():

@@ -106,11 +106,11 @@ def classify(
     m = compute_metrics(Segmentation(labels=labels, index=0), calibration)
     a_ch, s = float(m.hull_area_ratio), float(m.area_ratio)
     measured = {"tilt_deg": tilt, "rim_pixels": rim, "handle_pixels": handles, "hull_area_ratio": a_ch, "area_ratio": s}
-    if tilt <= c.upward_deg and rim >= c.min_rim_pixels and a_ch < c.max_tier1_hull:
-        return TierReport(1, reason=f"opening up ({tilt:.0f} deg), {rim} rim px, A_CH {a_ch:.2f} small", **measured)
     if tilt <= c.upward_deg and rim >= c.min_rim_pixels:
-        # Upright with its rim in view and the hull past A2: open already, simpler than
-        # tier 1, not the "more complex" tier 3 (a crumpled bag that springs back upright).
+        if a_ch < c.max_tier1_hull:
+            return TierReport(1, reason=f"opening up ({tilt:.0f} deg), {rim} rim px, A_CH {a_ch:.2f} small", **measured)
+        # The hull past A2: open already, simpler than tier 1, not the "more complex"
+        # tier 3 (a crumpled bag that springs back upright).
         return TierReport(0, reason=f"already open: opening up ({tilt:.0f} deg), A_CH {a_ch:.2f}", **measured)
     if abs(tilt - 90.0) <= c.sideways_deg and s >= c.min_tier2_area:
         return TierReport(2, reason=f"lying sideways ({tilt:.0f} deg), expanded (S {s:.2f})", **measured)
