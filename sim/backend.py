@@ -100,11 +100,14 @@ class MujocoBackend:
         handle_thickness: Film thickness (m) of the handles, overriding the bag's
             :attr:`~sim.bag.BagSpec.handle_thickness` (``--option handle_thickness=2e-5``:
             handles of real film, a flex of their own).
+        bending_yield: Plastic yield strain of the film in bending, overriding the bag's
+            ``yield_strain[1]`` (``--option bending_yield=1e-4``; 0 is purely elastic).
 
     Raises:
         UnknownBagError: For an unknown bag name (the message lists the known ones).
         ValueError: For an unknown self-collision policy, tier or friction model, or a
-            handle thickness that is not a positive number.
+            handle thickness that is not a positive number, or a bending yield that is
+            not a number >= 0.
 
     """
 
@@ -123,6 +126,7 @@ class MujocoBackend:
         grip: GripParams | None = None,
         video_fps: float | str = 10.0,
         handle_thickness: float | str | None = None,
+        bending_yield: float | str | None = None,
     ) -> None:
         self.video_fps = float(video_fps)
         if self.video_fps < 0:  # before the scene is built: bad input costs nothing
@@ -133,6 +137,14 @@ class MujocoBackend:
                 self.spec = self.spec.with_film(handle_thickness=float(handle_thickness))
             except ValueError as e:  # not a number, or not > 0
                 raise ValueError(f"handle_thickness must be a thickness in m > 0, got {handle_thickness!r}") from e
+        if bending_yield is not None:
+            try:
+                y = float(bending_yield)
+            except ValueError as e:
+                raise ValueError(f"bending_yield must be a strain >= 0, got {bending_yield!r}") from e
+            if not y >= 0:
+                raise ValueError(f"bending_yield must be a strain >= 0, got {bending_yield!r}")
+            self.spec = self.spec.with_film(yield_strain=(self.spec.yield_strain[0], y))
         if isinstance(friction, str):
             if friction not in FRICTION_MODELS:
                 raise ValueError(f"friction must be one of {tuple(FRICTION_MODELS)}, got {friction!r}")

@@ -6,8 +6,8 @@ bottom cap, with two handle loops rising above the side gussets and sealed at th
 tops. The rest shape is open on purpose: MuJoCo's shell bending is measured from the
 rest configuration, so an open rest shape gives the film the slight "memory" a real
 bag's creases and gussets give it (see ``docs/sim.md``: a bag whose rest shape is flat,
-or whose bottom is a seam line, never stands). The laid-flat state the trials start from
-is made by physics (:mod:`sim.scene` presses the bag flat once per bag and caches it).
+or whose bottom is a seam line, never stands). The states the trials start from are made
+by physics from the rest shape (:mod:`sim.initial`: squeezed, pressed flat, crumpled).
 
 Every vertex has a label from :class:`autobag_bt.perception.SegClass` (bag, rim band,
 handle) and every triangle a material name (``bag_film``, ``bag_rim``, ``bag_handle``),

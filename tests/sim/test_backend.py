@@ -8,6 +8,7 @@ import pytest
 from autobag_bt.backend import Backend, CancelToken, OutcomeStatus, load_backend
 from autobag_bt.perception import SegClass
 from autobag_bt.primitives import Dilate, Recenter, Shake
+from sim.bag import get_bag
 from sim.demo import bag_centre, demo_primitive
 from sim.scene import PERCEPTION_RESOLUTION, project
 from tests.sim.conftest import run
@@ -203,3 +204,15 @@ def test_a_primitive_ends_with_the_bag_at_rest(backend):
     assert out.ok and 0.0 < out.data["settle_s"] <= 3.0
     if out.data["settle_s"] < 3.0:
         assert float(np.linalg.norm(backend.scene.velocities, axis=1).max()) < 0.01
+
+
+def test_bending_yield_is_a_backend_option_that_reaches_the_model():
+    for bad in ("soft", "-1e-4"):
+        with pytest.raises(ValueError, match=f"bending_yield must be a strain >= 0, got '{bad}'"):
+            load_backend("mujoco", bag="train1", bending_yield=bad)
+    b = load_backend("mujoco", bag="train1", bending_yield="1e-4", video_fps="0")
+    try:
+        assert b.spec.yield_strain == (get_bag("train1").yield_strain[0], 1e-4)
+        assert np.allclose(b.scene.model.flex_yield[0], b.spec.yield_strain)
+    finally:
+        b.close()
