@@ -1,7 +1,7 @@
 """Stage 2 in isolation: Rotate + Dilate from seeded tier-1 states, and what the rim keeps.
 
 Usage: python benchmarks/dilate_probe.py [--seeds 10] [--first-seed 0] [--rounds 1]
-       [--torque-limit 0.02] [--bag train1] [--option KEY=VALUE ...] [--out DIR]
+       [--torque-limit 0.02] [--distance 0.1] [--bag train1] [--option KEY=VALUE ...] [--out DIR]
 
 Each seed is reset to its tier-1 state (at rest), then each round runs the Stage 2 pair as
 the tree aims it from oracle labels: a Rotate at the bag centre that turns the opening's
@@ -70,7 +70,7 @@ def _caption(rgb: np.ndarray, text: str) -> np.ndarray:
     return im
 
 
-def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float) -> dict[str, Any]:
+def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, distance: float) -> dict[str, Any]:
     """Reset ``b`` to tier-1 ``seed`` and run ``rounds`` Rotate + Dilate pairs; one record."""
     b.reset(seed=seed, tier=1)
     seg, m, rgb = _look(b)
@@ -86,7 +86,7 @@ def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float) ->
         before, a_before = _ring(b), m.hull_area_ratio
         d = PAPER.dilate
         left, right = grasping.dilate_points(seg, m, d.offset / b.camera.metres_per_pixel())
-        dilate = Dilate(left, right, alpha=d.alpha, theta=d.theta, distance=d.distance, torque_limit=torque_limit)
+        dilate = Dilate(left, right, alpha=d.alpha, theta=d.theta, distance=distance, torque_limit=torque_limit)
         out = b.execute(dilate, CancelToken())
         seg, m, last = _look(b)
         data = out.data
@@ -151,6 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--rounds", type=int, default=1, help="Rotate + Dilate pairs per seed")
     parser.add_argument("--torque-limit", type=float, default=PAPER.dilate.torque_limit, help="N m")
+    parser.add_argument("--distance", type=float, default=PAPER.dilate.distance, help="d, each finger (m)")
     parser.add_argument("--bag", default="train1")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="backend option")
     parser.add_argument("--out", type=Path, help="folder for dilate_probe.json and dilate_probe.png")
@@ -163,13 +164,14 @@ def main(argv: list[str] | None = None) -> int:
         options[key] = value
     b = load_backend("mujoco", **options)
     assert isinstance(b, MujocoBackend)
-    print(f"bag {args.bag}, options {args.option or 'none'}, torque {args.torque_limit} N m, rounds {args.rounds}")
+    setup = f"torque {args.torque_limit} N m, d {args.distance} m, rounds {args.rounds}"
+    print(f"bag {args.bag}, options {args.option or 'none'}, {setup}")
     recs: list[dict[str, Any]] = []
     try:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             t0 = time.perf_counter()
             try:
-                rec = probe_seed(b, seed, args.rounds, args.torque_limit)
+                rec = probe_seed(b, seed, args.rounds, args.torque_limit, args.distance)
             except Exception as e:  # a seed without a tier-1 state, or a fault: report it, go on
                 print(f"seed {seed:2d}: {type(e).__name__}: {e}", flush=True)
                 continue
