@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import sys
@@ -36,12 +37,12 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from autobag_bt import grasping  # noqa: E402
-from autobag_bt.backend import CancelToken, load_backend  # noqa: E402
+from autobag_bt.backend import CancelToken, Outcome, OutcomeStatus, load_backend  # noqa: E402
 from autobag_bt.metrics import BagMetrics, compute_metrics  # noqa: E402
 from autobag_bt.params import PAPER  # noqa: E402
 from autobag_bt.perception import Segmentation  # noqa: E402
 from autobag_bt.primitives import Dilate, Rotate  # noqa: E402
-from sim.backend import MujocoBackend  # noqa: E402
+from sim.backend import MujocoBackend, TierMismatchError  # noqa: E402
 from sim.metrics import rim_hull_px  # noqa: E402
 
 STANDING = 0.6
@@ -70,88 +71,142 @@ def _caption(rgb: np.ndarray, text: str) -> np.ndarray:
     return im
 
 
+def _ready(m: BagMetrics) -> bool:
+    """The tree's check before each Dilate: is the opening ready for insertion (A2, E2)?"""
+    t = PAPER.thresholds
+    return bool(m.valid and m.hull_area_ratio >= t.A2 and m.elongation <= t.E2)
+
+
+def _run(b: MujocoBackend, primitive: Rotate | Dilate) -> Outcome:
+    """Execute as the tree's skill runner does: refused without moving if outside the workspace."""
+    reason = b.workspace.check(primitive, b.camera)
+    if reason is not None:
+        return Outcome(OutcomeStatus.REFUSED, reason)
+    return b.execute(primitive, CancelToken())
+
+
 def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, distance: float) -> dict[str, Any]:
-    """Reset ``b`` to tier-1 ``seed`` and run ``rounds`` Rotate + Dilate pairs; one record."""
+    """Reset ``b`` to tier-1 ``seed`` and run up to ``rounds`` Rotate + Dilate pairs.
+
+    Args:
+        b: The simulator.
+        seed: Tier-1 seed.
+        rounds: Rotate + Dilate pairs; fewer when the opening is lost or a primitive fails.
+        torque_limit: Dilate's torque limit (N m).
+        distance: Dilate's d, each finger (m).
+
+    Returns:
+        The seed's record: initial A_CH and ring, one entry per Dilate, and the overhead
+        frames before the first Dilate and after the last (``frames``). A primitive that
+        raises ends the record with ``error`` set; the rounds before it are kept.
+
+    """
     b.reset(seed=seed, tier=1)
     seg, m, rgb = _look(b)
     rec: dict[str, Any] = {"seed": seed, "A_CH_initial": m.hull_area_ratio, "ring_initial": _ring(b), "dilates": []}
-    first = last = rgb
-    for k in range(rounds):
-        gamma = grasping.rotation_to_align_minor_axis(m, b.camera)
-        p = PAPER.rotate
-        b.execute(Rotate(point=grasping.bag_centre(seg), gamma=gamma, lift_height=p.lift_height), CancelToken())
-        seg, m, rgb = _look(b)
-        if k == 0:
-            first = rgb
-        before, a_before = _ring(b), m.hull_area_ratio
-        d = PAPER.dilate
-        left, right = grasping.dilate_points(seg, m, d.offset / b.camera.metres_per_pixel())
-        dilate = Dilate(left, right, alpha=d.alpha, theta=d.theta, distance=distance, torque_limit=torque_limit)
-        out = b.execute(dilate, CancelToken())
-        seg, m, last = _look(b)
-        data = out.data
-        rec["dilates"].append(
-            {
-                "status": out.status.value,
-                "moved_m": [data.get("left_moved_m"), data.get("right_moved_m")],
-                "stopped_on": [data.get("left_stopped_on"), data.get("right_stopped_on")],
-                "ring_before": before,
-                "ring_spread": data.get("rim_hull_spread_px", float("nan")) / b.calibration.max_rim_hull_px,
-                "ring_after": _ring(b),
-                "A_CH_before": a_before,
-                "A_CH_after": m.hull_area_ratio,
-                "E_CH_after": m.elongation,
-                "standing": _standing(b),
-            }
-        )
-        if not m.valid:
-            break
-    rec["frames"] = (first, last)
+    rec["frames"] = (rgb, rgb)
+    d = PAPER.dilate
+    try:
+        for k in range(rounds):
+            gamma = grasping.rotation_to_align_minor_axis(m, b.camera)
+            rotated = _run(b, Rotate(point=grasping.bag_centre(seg), gamma=gamma, lift_height=PAPER.rotate.lift_height))
+            seg, m, rgb = _look(b)
+            if k == 0:
+                rec["frames"] = (rgb, rgb)
+            if rotated.status is not OutcomeStatus.DONE or not m.valid:
+                rec["error"] = f"Rotate {rotated.status.value}: {rotated.message}" if m.valid else "opening lost"
+                break
+            before, a_before, ready_before = _ring(b), m.hull_area_ratio, _ready(m)
+            left, right = grasping.dilate_points(seg, m, d.offset / b.camera.metres_per_pixel())
+            spread_cmd = Dilate(left, right, alpha=d.alpha, theta=d.theta, distance=distance, torque_limit=torque_limit)
+            out = _run(b, spread_cmd)
+            seg, m, last = _look(b)
+            rec["frames"] = (rec["frames"][0], last)
+            data = out.data
+            spread = data.get("rim_hull_spread_px")
+            rec["dilates"].append(
+                {
+                    "status": out.status.value,
+                    "message": out.message,
+                    "moved_m": [data.get("left_moved_m"), data.get("right_moved_m")],
+                    "stopped_on": [data.get("left_stopped_on"), data.get("right_stopped_on")],
+                    "ready_before": ready_before,
+                    "ring_before": before,
+                    "ring_spread": None if spread is None else spread / b.calibration.max_rim_hull_px,
+                    "ring_after": _ring(b),
+                    "A_CH_before": a_before,
+                    "A_CH_after": m.hull_area_ratio,
+                    "E_CH_after": m.elongation if math.isfinite(m.elongation) else None,
+                    "ready_after": _ready(m),
+                    "standing": _standing(b),
+                }
+            )
+            if out.status is not OutcomeStatus.DONE or not m.valid:
+                break
+    except Exception as e:  # a fault or a point the opening no longer gives: keep the rounds so far
+        rec["error"] = f"{type(e).__name__}: {e}"
     return rec
 
 
 def _line(rec: dict[str, Any]) -> str:
     parts = [f"seed {rec['seed']:2d}: A_CH {rec['A_CH_initial']:.2f}, ring {rec['ring_initial']:.2f}"]
     for d in rec["dilates"]:
+        if d["ring_spread"] is None:
+            parts.append(f"Dilate {d['status']}: {d['message']}")
+            continue
         mv = "/".join(f"{(x or 0) * 100:.1f}" for x in d["moved_m"])
         why = "/".join(s or "-" for s in d["stopped_on"])
         parts.append(
-            f"Dilate {d['status']}: fingers {mv} cm ({why}); ring {d['ring_before']:.2f} -> {d['ring_spread']:.2f}"
-            f" spread -> {d['ring_after']:.2f} after; A_CH {d['A_CH_before']:.2f} -> {d['A_CH_after']:.2f}"
-            f"{'' if d['standing'] else '; fell over'}"
+            f"Dilate{' (ready before)' if d['ready_before'] else ''}: fingers {mv} cm ({why});"
+            f" ring {d['ring_before']:.2f} -> {d['ring_spread']:.2f} spread -> {d['ring_after']:.2f} after;"
+            f" A_CH {d['A_CH_before']:.2f} -> {d['A_CH_after']:.2f}{'' if d['standing'] else '; fell over'}"
         )
+    if "error" in rec:
+        parts.append(f"stopped: {rec['error']}")
     return " | ".join(parts)
 
 
-def _summary(recs: list[dict[str, Any]], a2: float) -> str:
-    ds = [d for r in recs for d in r["dilates"]]
+def _summary(recs: list[dict[str, Any]]) -> str:
+    every = [d for r in recs for d in r["dilates"]]
+    ds = [d for d in every if d["status"] == OutcomeStatus.DONE.value and d["ring_spread"] is not None]
+    failed = len(every) - len(ds)
     if not ds:
-        return "no Dilate ran"
+        return f"no Dilate ran to the end ({failed} failed or refused)"
     med = statistics.median
-
-    def mid(key: str) -> float:
-        return med(d[key] for d in ds)
-
     travel = med(sum(x or 0 for x in d["moved_m"]) / 2 for d in ds) * 100
     kept = [d["ring_after"] - d["ring_before"] for d in ds]
     gained = [d["ring_spread"] - d["ring_before"] for d in ds]
-    ready = sum(d["A_CH_after"] >= a2 and d["E_CH_after"] <= PAPER.thresholds.E2 for d in ds)
-    fell = sum(not d["standing"] for d in ds)
+    t = PAPER.thresholds
     return (
-        f"{len(ds)} Dilates: median finger travel {travel:.1f} cm; ring {mid('ring_before'):.2f} before,"
-        f" {med(gained):+.2f} at the spread (median), {med(kept):+.2f} kept after (mean {statistics.fmean(kept):+.3f});"
-        f" A_CH change mean {statistics.fmean(d['A_CH_after'] - d['A_CH_before'] for d in ds):+.3f};"
-        f" ready for insertion (A_CH >= {a2}, E_CH <= {PAPER.thresholds.E2}) after {ready}; fell over {fell}"
+        f"{len(ds)} Dilates done ({failed} failed or refused; {sum(d['ready_before'] for d in ds)} started on an"
+        f" opening the tree would not dilate): median finger travel {travel:.1f} cm; ring"
+        f" {med(d['ring_before'] for d in ds):.2f} before, {med(gained):+.2f} at the spread (median),"
+        f" {med(kept):+.2f} kept after (mean {statistics.fmean(kept):+.3f}); A_CH change mean"
+        f" {statistics.fmean(d['A_CH_after'] - d['A_CH_before'] for d in ds):+.3f}; ready for insertion"
+        f" (A_CH >= {t.A2}, E_CH <= {t.E2}) after {sum(d['ready_after'] for d in ds)}; fell over"
+        f" {sum(not d['standing'] for d in ds)}"
     )
 
 
+def _in_range(kind: type, low: float, high: float):  # noqa: ANN202
+    def parse(text: str) -> Any:
+        value = kind(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{text} is outside [{low}, {high}]")
+        return value
+
+    return parse
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run the probe; 0 when at least one seed ran, 1 otherwise."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--first-seed", type=int, default=0)
-    parser.add_argument("--rounds", type=int, default=1, help="Rotate + Dilate pairs per seed")
-    parser.add_argument("--torque-limit", type=float, default=PAPER.dilate.torque_limit, help="N m")
-    parser.add_argument("--distance", type=float, default=PAPER.dilate.distance, help="d, each finger (m)")
+    parser.add_argument("--seeds", type=_in_range(int, 1, 10_000), default=10)
+    parser.add_argument("--first-seed", type=_in_range(int, 0, 2**31), default=0)
+    parser.add_argument("--rounds", type=_in_range(int, 1, 50), default=1, help="Rotate + Dilate pairs per seed")
+    torque = PAPER.dilate.torque_limit
+    parser.add_argument("--torque-limit", type=_in_range(float, 0.0, 5.0), default=torque, help="N m")
+    parser.add_argument("--distance", type=_in_range(float, 0.0, 0.3), default=PAPER.dilate.distance, help="d (m)")
     parser.add_argument("--bag", default="train1")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="backend option")
     parser.add_argument("--out", type=Path, help="folder for dilate_probe.json and dilate_probe.png")
@@ -167,19 +222,21 @@ def main(argv: list[str] | None = None) -> int:
     setup = f"torque {args.torque_limit} N m, d {args.distance} m, rounds {args.rounds}"
     print(f"bag {args.bag}, options {args.option or 'none'}, {setup}")
     recs: list[dict[str, Any]] = []
+    missing = 0
     try:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             t0 = time.perf_counter()
             try:
                 rec = probe_seed(b, seed, args.rounds, args.torque_limit, args.distance)
-            except Exception as e:  # a seed without a tier-1 state, or a fault: report it, go on
-                print(f"seed {seed:2d}: {type(e).__name__}: {e}", flush=True)
+            except TierMismatchError as e:  # no tier-1 state at rest for this seed
+                print(f"seed {seed:2d}: no tier-1 state: {e}", flush=True)
+                missing += 1
                 continue
             recs.append(rec)
             print(f"{_line(rec)}  [{time.perf_counter() - t0:.0f} s]", flush=True)
     finally:
         b.close()
-    print(_summary(recs, PAPER.thresholds.A2))
+    print(_summary(recs) + (f"; {missing} seeds without a tier-1 state" if missing else ""))
     if args.out is not None and recs:
         args.out.mkdir(parents=True, exist_ok=True)
         rows = [
@@ -189,9 +246,12 @@ def main(argv: list[str] | None = None) -> int:
         cv2.imwrite(str(args.out / "dilate_probe.png"), np.vstack(rows))
         for r in recs:
             del r["frames"]
-        (args.out / "dilate_probe.json").write_text(json.dumps({"argv": sys.argv[1:], "seeds": recs}, indent=1))
+        settings = {"bag": args.bag, "options": args.option, "torque_limit": args.torque_limit}
+        settings |= {"distance": args.distance, "rounds": args.rounds}
+        report = {"argv": sys.argv[1:] if argv is None else list(argv), "settings": settings, "seeds": recs}
+        (args.out / "dilate_probe.json").write_text(json.dumps(report, indent=1, allow_nan=False))
         print(f"wrote {args.out / 'dilate_probe.json'} and {args.out / 'dilate_probe.png'}")
-    return 0
+    return 0 if recs else 1
 
 
 if __name__ == "__main__":

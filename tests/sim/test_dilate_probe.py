@@ -21,15 +21,26 @@ def _load():
 
 
 def test_probe_reports_each_dilate_and_writes_json_and_image(tmp_path, capsys):
-    assert _load().main(["--seeds", "1", "--first-seed", "5", "--out", str(tmp_path)]) == 0
+    argv = ["--seeds", "1", "--first-seed", "5", "--out", str(tmp_path)]
+    assert _load().main(argv) == 0
     out = capsys.readouterr().out
-    assert "seed  5: A_CH" in out and "1 Dilates: median finger travel" in out
-    (rec,) = json.loads((tmp_path / "dilate_probe.json").read_text())["seeds"]
+    assert "seed  5: A_CH" in out and "1 Dilates done (0 failed or refused" in out
+    report = json.loads((tmp_path / "dilate_probe.json").read_text())
+    assert report["argv"] == argv and report["settings"]["torque_limit"] == PAPER.dilate.torque_limit
+    (rec,) = report["seeds"]
+    assert "error" not in rec
     (d,) = rec["dilates"]
-    assert d["status"] == "done"
+    assert d["status"] == "done" and isinstance(d["ready_before"], bool) and isinstance(d["ready_after"], bool)
     assert all(0.0 <= m <= PAPER.dilate.distance + 1e-9 for m in d["moved_m"])
     assert set(d["stopped_on"]) <= {"torque", "distance"}
     # The ring's hull is a fraction of the bag's largest rim hull, measured three times.
     assert all(0.05 < d[k] < 1.2 for k in ("ring_before", "ring_spread", "ring_after"))
     assert isinstance(d["standing"], bool)
     assert (tmp_path / "dilate_probe.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("bad", [["--seeds", "0"], ["--distance", "-0.01"], ["--torque-limit", "9"], ["--option", "x"]])
+def test_probe_refuses_bad_settings_before_building_anything(bad, capsys):
+    with pytest.raises(SystemExit) as e:
+        _load().main(bad)
+    assert e.value.code == 2 and "error:" in capsys.readouterr().err
