@@ -110,6 +110,9 @@ class BagSpec:
             raise ValueError(f"bag {self.name!r}: gusset depth {self.gusset_depth} m exceeds a round tube's")
         if self.handle_thickness is not None and not self.handle_thickness > 0:
             raise ValueError(f"bag {self.name!r}: handle_thickness must be > 0 m or None, got {self.handle_thickness}")
+        if len(self.yield_strain) != 2 or not all(y >= 0 for y in self.yield_strain):
+            got = self.yield_strain
+            raise ValueError(f"bag {self.name!r}: yield_strain must be (stretching, bending) >= 0, got {got}")
 
     @property
     def body_height(self) -> float:

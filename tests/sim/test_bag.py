@@ -74,3 +74,9 @@ def test_unknown_bag_lists_the_names():
     msg = str(e.value)
     assert "train1" in msg and "test" in msg and "Did you mean 'train1'" in msg
     assert isinstance(get_bag(BAGS["train3"]), BagSpec)
+
+
+@pytest.mark.parametrize("bad", [(0.0, -1e-3), (1e-3,), (-0.1, 0.0)])
+def test_yield_strains_are_two_non_negative_numbers(bad):
+    with pytest.raises(ValueError, match=r"bag 'train1': yield_strain must be \(stretching, bending\) >= 0"):
+        get_bag("train1").with_film(yield_strain=bad)
