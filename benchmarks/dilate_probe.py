@@ -6,12 +6,14 @@ Usage: python benchmarks/dilate_probe.py [--seeds 10] [--first-seed 0] [--rounds
 Each seed is reset to its tier-1 state (at rest), then each round runs the Stage 2 pair as
 the tree aims it from oracle labels: a Rotate at the bag centre that turns the opening's
 minor axis onto the horizontal, and a Dilate from the opening centre +- the paper's
-offset with the paper's alpha and d (the torque limit from ``--torque-limit``). For each
-Dilate it prints how far each finger went and why it stopped, and the **rim ring's hull**
-(the convex hull of the rim edge's vertices projected into the overhead image, seen or
-hidden, over the bag's largest rim hull: A_CH without occlusion) before the Dilate, at the
-widest spread and after the bag has come to rest, next to A_CH as perception sees it and
-whether the bag still stands. A full trial sweep (``autobag-bt evaluate``) takes 10-30 min
+offset and alpha (torque limit and d from ``--torque-limit`` and ``--distance``, the
+paper's by default). For each Dilate it prints how far each finger went and why it
+stopped, and the **rim ring's hull** (the convex hull of the rim's top edge loop projected
+into the overhead image, seen or hidden, over the bag's largest rim hull, which is A_CH's
+normaliser; A_CH itself is the hull of the visible rim-band pixels) before the Dilate, at
+the widest spread and after the bag has come to rest, next to A_CH and whether the bag
+still stands. A Dilate is marked "ready before" when the Rotate already left the opening
+ready, where the tree would insert instead of dilating. A full trial sweep (``autobag-bt evaluate``) takes 10-30 min
 a tier; this answers "does Dilate open the sim's tier-1 states?" in a few minutes, for
 film or skill variants (``--option bending_yield=1e-4``, ``--option handle_thickness=2e-5``).
 
