@@ -139,12 +139,9 @@ class MujocoBackend:
                 raise ValueError(f"handle_thickness must be a thickness in m > 0, got {handle_thickness!r}") from e
         if bending_yield is not None:
             try:
-                y = float(bending_yield)
-            except ValueError as e:
+                self.spec = self.spec.with_film(yield_strain=(self.spec.yield_strain[0], float(bending_yield)))
+            except ValueError as e:  # not a number, or negative (BagSpec checks)
                 raise ValueError(f"bending_yield must be a strain >= 0, got {bending_yield!r}") from e
-            if not y >= 0:
-                raise ValueError(f"bending_yield must be a strain >= 0, got {bending_yield!r}")
-            self.spec = self.spec.with_film(yield_strain=(self.spec.yield_strain[0], y))
         if isinstance(friction, str):
             if friction not in FRICTION_MODELS:
                 raise ValueError(f"friction must be one of {tuple(FRICTION_MODELS)}, got {friction!r}")
