@@ -39,11 +39,12 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from autobag_bt import grasping  # noqa: E402
-from autobag_bt.backend import CancelToken, Outcome, OutcomeStatus, load_backend  # noqa: E402
+from autobag_bt.backend import OutcomeStatus, load_backend  # noqa: E402
 from autobag_bt.metrics import BagMetrics, compute_metrics  # noqa: E402
 from autobag_bt.params import PAPER  # noqa: E402
 from autobag_bt.perception import Segmentation  # noqa: E402
 from autobag_bt.primitives import Dilate, Rotate  # noqa: E402
+from autobag_bt.skills import SkillRunner  # noqa: E402
 from sim.backend import MujocoBackend, TierMismatchError  # noqa: E402
 from sim.metrics import rim_hull_px  # noqa: E402
 
@@ -79,14 +80,6 @@ def _ready(m: BagMetrics) -> bool:
     return bool(m.valid and m.hull_area_ratio >= t.A2 and m.elongation <= t.E2)
 
 
-def _run(b: MujocoBackend, primitive: Rotate | Dilate) -> Outcome:
-    """Execute as the tree's skill runner does: refused without moving if outside the workspace."""
-    reason = b.workspace.check(primitive, b.camera)
-    if reason is not None:
-        return Outcome(OutcomeStatus.REFUSED, reason)
-    return b.execute(primitive, CancelToken())
-
-
 def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, distance: float) -> dict[str, Any]:
     """Reset ``b`` to tier-1 ``seed`` and run up to ``rounds`` Rotate + Dilate pairs.
 
@@ -99,11 +92,14 @@ def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, di
 
     Returns:
         The seed's record: initial A_CH and ring, one entry per Dilate, and the overhead
-        frames before the first Dilate and after the last (``frames``). A primitive that
-        raises ends the record with ``error`` set; the rounds before it are kept.
+        frames before the first Dilate and after the last (``frames``). A Rotate that does
+        not end done, a lost opening or an aim that finds no point ends the record with
+        ``error`` set; the rounds before it are kept.
 
     """
     b.reset(seed=seed, tier=1)
+    # The tree's path to the backend: workspace check first, home after a planning error.
+    runner = SkillRunner(b, threaded=False)
     seg, m, rgb = _look(b)
     rec: dict[str, Any] = {"seed": seed, "A_CH_initial": m.hull_area_ratio, "ring_initial": _ring(b), "dilates": []}
     rec["frames"] = (rgb, rgb)
@@ -111,7 +107,8 @@ def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, di
     try:
         for k in range(rounds):
             gamma = grasping.rotation_to_align_minor_axis(m, b.camera)
-            rotated = _run(b, Rotate(point=grasping.bag_centre(seg), gamma=gamma, lift_height=PAPER.rotate.lift_height))
+            turn = Rotate(point=grasping.bag_centre(seg), gamma=gamma, lift_height=PAPER.rotate.lift_height)
+            rotated = runner.run(turn)
             seg, m, rgb = _look(b)
             if k == 0:
                 rec["frames"] = (rgb, rgb)
@@ -121,7 +118,7 @@ def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, di
             before, a_before, ready_before = _ring(b), m.hull_area_ratio, _ready(m)
             left, right = grasping.dilate_points(seg, m, d.offset / b.camera.metres_per_pixel())
             spread_cmd = Dilate(left, right, alpha=d.alpha, theta=d.theta, distance=distance, torque_limit=torque_limit)
-            out = _run(b, spread_cmd)
+            out = runner.run(spread_cmd)
             seg, m, last = _look(b)
             rec["frames"] = (rec["frames"][0], last)
             data = out.data
