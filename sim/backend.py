@@ -102,12 +102,15 @@ class MujocoBackend:
             handles of real film, a flex of their own).
         bending_yield: Plastic yield strain of the film in bending, overriding the bag's
             ``yield_strain[1]`` (``--option bending_yield=1e-4``; 0 is purely elastic).
+        thickness: Film thickness (m) of the bag's body (and of handles without a
+            thickness of their own), overriding :attr:`~sim.bag.BagSpec.thickness`
+            (``--option thickness=3.5e-5``; the default is 2.5x real film, docs/sim.md).
 
     Raises:
         UnknownBagError: For an unknown bag name (the message lists the known ones).
         ValueError: For an unknown self-collision policy, tier or friction model, or a
-            handle thickness that is not a positive number, or a bending yield that is
-            not a number >= 0.
+            handle or body thickness that is not a positive number, or a bending yield
+            that is not a number >= 0.
 
     """
 
@@ -127,11 +130,20 @@ class MujocoBackend:
         video_fps: float | str = 10.0,
         handle_thickness: float | str | None = None,
         bending_yield: float | str | None = None,
+        thickness: float | str | None = None,
     ) -> None:
         self.video_fps = float(video_fps)
         if self.video_fps < 0:  # before the scene is built: bad input costs nothing
             raise ValueError(f"video_fps must be >= 0, got {video_fps!r}")
         self.spec = get_bag(bag)
+        if thickness is not None:
+            try:
+                t = float(thickness)
+                if not t > 0:
+                    raise ValueError(t)
+            except ValueError as e:
+                raise ValueError(f"thickness must be a thickness in m > 0, got {thickness!r}") from e
+            self.spec = self.spec.with_film(thickness=t)
         if handle_thickness is not None:
             try:
                 self.spec = self.spec.with_film(handle_thickness=float(handle_thickness))
