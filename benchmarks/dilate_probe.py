@@ -1,7 +1,8 @@
 """Stage 2 in isolation: Rotate + Dilate from seeded tier-1 states, and what the rim keeps.
 
 Usage: python benchmarks/dilate_probe.py [--seeds 10] [--first-seed 0] [--rounds 1]
-       [--torque-limit 0.02] [--distance 0.1] [--bag train1] [--option KEY=VALUE ...] [--out DIR]
+       [--torque-limit 0.02] [--distance 0.1] [--bag train1] [--option KEY=VALUE ...] [--insert]
+       [--out DIR]
 
 Each seed is reset to its tier-1 state (at rest), then each round runs the Stage 2 pair as
 the tree aims it from oracle labels: a Rotate at the bag centre that turns the opening's
@@ -17,8 +18,18 @@ ready, where the tree would insert instead of dilating. A full trial sweep (``au
 a tier; this answers "does Dilate open the sim's tier-1 states?" in a few minutes, for
 film or skill variants (``--option bending_yield=1e-4``, ``--option handle_thickness=2e-5``).
 
+With ``--insert`` it follows the tree past Stage 2: once a Rotate or a Dilate leaves the
+opening ready (A2, E2) it inserts the objects at the tree's targets (the rim hull cut into
+one slab per object, :func:`autobag_bt.grasping.insertion_targets`) and reports, per
+object, how far inside the rim's edge loop its aim lies (cm, in plan at the rim's height;
+negative: outside) against the object's radius, how much of its footprint the camera sees
+as handle (handle film over the mouth), the film's peak push, whether it ended in the
+bag, and how far the bag moved and whether it still stands.
+
 With ``--out`` it writes ``dilate_probe.json`` and ``dilate_probe.png`` (per seed, the
-overhead frame before the first Dilate and after the last one).
+overhead frame before the first Dilate and after the last one or the insertion; with ``--insert``, also
+the labels at the insertion with the rim's edge loop in magenta, the convex hull A_CH
+measures in yellow and each object's footprint at its aim in white).
 """
 
 from __future__ import annotations
@@ -42,11 +53,13 @@ from autobag_bt import grasping  # noqa: E402
 from autobag_bt.backend import OutcomeStatus, load_backend  # noqa: E402
 from autobag_bt.metrics import BagMetrics, compute_metrics  # noqa: E402
 from autobag_bt.params import PAPER  # noqa: E402
-from autobag_bt.perception import Segmentation  # noqa: E402
-from autobag_bt.primitives import Dilate, Rotate  # noqa: E402
+from autobag_bt.perception import SegClass, Segmentation  # noqa: E402
+from autobag_bt.primitives import Dilate, InsertObjects, Rotate  # noqa: E402
 from autobag_bt.skills import SkillRunner  # noqa: E402
 from sim.backend import MujocoBackend, TierMismatchError  # noqa: E402
-from sim.metrics import rim_hull_px  # noqa: E402
+from sim.metrics import project, rim_hull_px  # noqa: E402
+from sim.scene import OBJECT_RADIUS  # noqa: E402
+from sim.skills import SkillContext  # noqa: E402
 
 STANDING = 0.6
 """The bag stands while its rim ring's mean height is above this fraction of its body height."""
@@ -74,13 +87,80 @@ def _caption(rgb: np.ndarray, text: str) -> np.ndarray:
     return im
 
 
+def _caption_fit(rgb: np.ndarray, shape: tuple[int, ...], text: str) -> np.ndarray:
+    """``rgb`` (or black if empty) resized to ``shape`` and captioned, BGR like :func:`_caption`."""
+    h, w = shape[:2]
+    im = cv2.resize(rgb[:, :, ::-1], (w, h)) if rgb.size else np.zeros((h, w, 3), np.uint8)
+    cv2.putText(im, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+    return im
+
+
 def _ready(m: BagMetrics) -> bool:
     """The tree's check before each Dilate: is the opening ready for insertion (A2, E2)?"""
     t = PAPER.thresholds
     return bool(m.valid and m.hull_area_ratio >= t.A2 and m.elongation <= t.E2)
 
 
-def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, distance: float) -> dict[str, Any]:
+_PALETTE = np.array([[60, 60, 60], [200, 150, 120], [60, 60, 230], [80, 200, 80]], np.uint8)
+"""BGR of background, bag, rim, handles in the aim picture."""
+
+
+def _aim_image(b: MujocoBackend, seg: Segmentation, m: BagMetrics, aims: list[tuple[np.ndarray, float]]) -> np.ndarray:
+    """The labels, the rim's edge loop (magenta), A_CH's hull (yellow) and each object's footprint at its aim."""
+    k = 4
+    im = cv2.resize(_PALETTE[seg.labels], None, fx=k, fy=k, interpolation=cv2.INTER_NEAREST)
+    ring = project(b.positions()[b.scene.mesh.rim_ring], *b.resolution)
+    cv2.polylines(im, [np.int32(np.asarray(m.rim_hull) * k)], True, (0, 255, 255), 1)
+    cv2.polylines(im, [np.int32(ring * k)], True, (255, 0, 255), 2)
+    r = OBJECT_RADIUS / b.camera.metres_per_pixel() * k
+    for xy, z in aims:
+        u, v = project(np.array([[xy[0], xy[1], z]]), *b.resolution)[0]
+        cv2.circle(im, (int(u * k), int(v * k)), max(1, int(r)), (255, 255, 255), 1)
+    return im[:, :, ::-1]
+
+
+def _insert(b: MujocoBackend, runner: SkillRunner, seg: Segmentation, m: BagMetrics) -> dict[str, Any]:
+    """Insert the objects where the tree would, and say where each aim lay and where each object went."""
+    targets = grasping.insertion_targets(m, len(b.scene.object_body))
+    # The skill's own aim: the pixel's ray at the rim's height (sim.skills.SkillContext.opening_xy).
+    ctx = SkillContext(scene=b.scene, ctl=b.ctl, grippers=b.grippers, camera=b.camera)
+    aims = [ctx.opening_xy(t) for t in targets]
+    x = b.positions()
+    loop = x[b.scene.mesh.rim_ring, :2].astype(np.float32).reshape(-1, 1, 2)
+    inside = [cv2.pointPolygonTest(loop, (float(xy[0]), float(xy[1])), True) * 100 for xy, _ in aims]
+    image = _aim_image(b, seg, m, aims)
+    # What the camera sees where each object goes in: the share of its footprint (at the rim's
+    # height, projected) labelled handle, i.e. handle film lying over the mouth there.
+    r_px = OBJECT_RADIUS / b.camera.metres_per_pixel()
+    vv, uu = np.mgrid[: seg.labels.shape[0], : seg.labels.shape[1]]
+    covered = []
+    for xy, z in aims:
+        u, v = project(np.array([[xy[0], xy[1], z]]), *b.resolution)[0]
+        disc = (uu - u) ** 2 + (vv - v) ** 2 <= r_px**2
+        covered.append(float((seg.labels[disc] == int(SegClass.HANDLE)).mean()) if disc.any() else 0.0)
+    out = runner.run(InsertObjects(targets=tuple(targets), release_height=PAPER.insert.release_height))
+    moved = float(np.linalg.norm(b.positions()[:, :2].mean(axis=0) - x[:, :2].mean(axis=0))) * 100
+    _, _, after = _look(b)
+    return {
+        "status": out.status.value,
+        "message": out.message,
+        "A_CH": m.hull_area_ratio,
+        "inside_ring_cm": inside,
+        "object_radius_cm": OBJECT_RADIUS * 100,
+        "handle_cover": covered,
+        "peak_push_n": out.data.get("peak_resistance_n"),
+        "objects": len(targets),
+        "in_bag": b.objects_in_bag(),
+        "bag_moved_cm": moved,
+        "standing": _standing(b),
+        "image": image,
+        "after": after,
+    }
+
+
+def probe_seed(
+    b: MujocoBackend, seed: int, rounds: int, torque_limit: float, distance: float, insert: bool = False
+) -> dict[str, Any]:
     """Reset ``b`` to tier-1 ``seed`` and run up to ``rounds`` Rotate + Dilate pairs.
 
     Args:
@@ -89,10 +169,13 @@ def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, di
         rounds: Rotate + Dilate pairs; fewer when the opening is lost or a primitive fails.
         torque_limit: Dilate's torque limit (N m).
         distance: Dilate's d, each finger (m).
+        insert: Follow the tree: once the opening is ready after a Rotate or a Dilate,
+            insert the objects (``insertion``) and stop.
 
     Returns:
         The seed's record: initial A_CH and ring, one entry per Dilate, and the overhead
-        frames before the first Dilate and after the last (``frames``). A Rotate that does
+        frames before the first Dilate and after the last one or the insertion (``frames``), and
+        with ``insert`` the insertion's record (``insertion``; its aim picture as ``image``). A Rotate that does
         not end done, a lost opening or an aim that finds no point ends the record with
         ``error`` set; the rounds before it are kept.
 
@@ -116,6 +199,10 @@ def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, di
                 rec["error"] = f"Rotate {rotated.status.value}: {rotated.message}" if m.valid else "opening lost"
                 break
             before, a_before, ready_before = _ring(b), m.hull_area_ratio, _ready(m)
+            if insert and ready_before:
+                rec["insertion"] = _insert(b, runner, seg, m)
+                rec["frames"] = (rec["frames"][0], rec["insertion"].pop("after"))
+                break
             left, right = grasping.dilate_points(seg, m, d.offset / b.camera.metres_per_pixel())
             spread_cmd = Dilate(left, right, alpha=d.alpha, theta=d.theta, distance=distance, torque_limit=torque_limit)
             out = runner.run(spread_cmd)
@@ -142,6 +229,10 @@ def probe_seed(b: MujocoBackend, seed: int, rounds: int, torque_limit: float, di
             )
             if out.status is not OutcomeStatus.DONE or not m.valid:
                 break
+            if insert and _ready(m):
+                rec["insertion"] = _insert(b, runner, seg, m)
+                rec["frames"] = (rec["frames"][0], rec["insertion"].pop("after"))
+                break
     except Exception as e:  # a fault or a point the opening no longer gives: keep the rounds so far
         rec["error"] = f"{type(e).__name__}: {e}"
     return rec
@@ -160,9 +251,35 @@ def _line(rec: dict[str, Any]) -> str:
             f" ring {d['ring_before']:.2f} -> {d['ring_spread']:.2f} spread -> {d['ring_after']:.2f} after;"
             f" A_CH {d['A_CH_before']:.2f} -> {d['A_CH_after']:.2f}{'' if d['standing'] else '; fell over'}"
         )
+    if "insertion" in rec:
+        ins = rec["insertion"]
+        aim = "/".join(f"{d:+.1f}" for d in ins["inside_ring_cm"])
+        push = "/".join(f"{f:.1f}" for f in ins["peak_push_n"] or [])
+        cover = "/".join(f"{c:.0%}" for c in ins["handle_cover"])
+        parts.append(
+            f"Insert (A_CH {ins['A_CH']:.2f}) {ins['status']}: aims {aim} cm inside the rim"
+            f" (radius {ins['object_radius_cm']:.0f}), under handle {cover}, push {push} N;"
+            f" {ins['in_bag']}/{ins['objects']} in the bag,"
+            f" bag moved {ins['bag_moved_cm']:.0f} cm{'' if ins['standing'] else ', fell over'}"
+        )
     if "error" in rec:
         parts.append(f"stopped: {rec['error']}")
     return " | ".join(parts)
+
+
+def _insert_summary(recs: list[dict[str, Any]]) -> str:
+    ins = [r["insertion"] for r in recs if "insertion" in r]
+    if not ins:
+        return "no opening got ready: nothing inserted"
+    aims = [d for i in ins for d in i["inside_ring_cm"]]
+    clear = sum(d >= OBJECT_RADIUS * 100 for d in aims)
+    return (
+        f"{len(ins)} insertions: {sum(i['in_bag'] for i in ins)}/{sum(i['objects'] for i in ins)} objects in the bag;"
+        f" aims a median {statistics.median(aims):.1f} cm inside the rim's edge loop, {clear}/{len(aims)} at least"
+        f" the object's radius ({OBJECT_RADIUS * 100:.0f} cm) inside; footprints a median"
+        f" {statistics.median(c for i in ins for c in i['handle_cover']):.0%} under a handle; bag moved a median"
+        f" {statistics.median(i['bag_moved_cm'] for i in ins):.0f} cm; fell over {sum(not i['standing'] for i in ins)}"
+    )
 
 
 def _summary(recs: list[dict[str, Any]]) -> str:
@@ -208,6 +325,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--distance", type=_in_range(float, 0.0, 0.3), default=PAPER.dilate.distance, help="d (m)")
     parser.add_argument("--bag", default="train1")
     parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="backend option")
+    parser.add_argument("--insert", action="store_true", help="insert the objects once the opening is ready")
     parser.add_argument("--out", type=Path, help="folder for dilate_probe.json and dilate_probe.png")
     args = parser.parse_args(argv)
     options: dict[str, Any] = {"bag": args.bag, "video_fps": 0}
@@ -219,6 +337,7 @@ def main(argv: list[str] | None = None) -> int:
     b = load_backend("mujoco", **options)
     assert isinstance(b, MujocoBackend)
     setup = f"torque {args.torque_limit} N m, d {args.distance} m, rounds {args.rounds}"
+    setup += ", insert when ready" if args.insert else ""
     print(f"bag {args.bag}, options {args.option or 'none'}, {setup}")
     recs: list[dict[str, Any]] = []
     missing = 0
@@ -226,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
         for seed in range(args.first_seed, args.first_seed + args.seeds):
             t0 = time.perf_counter()
             try:
-                rec = probe_seed(b, seed, args.rounds, args.torque_limit, args.distance)
+                rec = probe_seed(b, seed, args.rounds, args.torque_limit, args.distance, args.insert)
             except TierMismatchError as e:  # no tier-1 state at rest for this seed
                 print(f"seed {seed:2d}: no tier-1 state: {e}", flush=True)
                 missing += 1
@@ -236,17 +355,22 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         b.close()
     print(_summary(recs) + (f"; {missing} seeds without a tier-1 state" if missing else ""))
+    if args.insert:
+        print(_insert_summary(recs))
     if args.out is not None and recs:
         args.out.mkdir(parents=True, exist_ok=True)
-        rows = [
-            np.hstack([_caption(r["frames"][0], f"seed {r['seed']} before"), _caption(r["frames"][1], "after")])
-            for r in recs
-        ]
+        rows = []
+        for r in recs:
+            row = [_caption(r["frames"][0], f"seed {r['seed']} before"), _caption(r["frames"][1], "after")]
+            if args.insert:
+                aim = r["insertion"].pop("image") if "insertion" in r else np.zeros((0, 0, 3), np.uint8)
+                row.append(_caption_fit(aim, row[0].shape, "aims" if aim.size else "not inserted"))
+            rows.append(np.hstack(row))
         cv2.imwrite(str(args.out / "dilate_probe.png"), np.vstack(rows))
         for r in recs:
             del r["frames"]
         settings = {"bag": args.bag, "options": args.option, "torque_limit": args.torque_limit}
-        settings |= {"distance": args.distance, "rounds": args.rounds}
+        settings |= {"distance": args.distance, "rounds": args.rounds, "insert": args.insert}
         report = {"argv": sys.argv[1:] if argv is None else list(argv), "settings": settings, "seeds": recs}
         (args.out / "dilate_probe.json").write_text(json.dumps(report, indent=1, allow_nan=False))
         print(f"wrote {args.out / 'dilate_probe.json'} and {args.out / 'dilate_probe.png'}")
