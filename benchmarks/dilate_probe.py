@@ -27,9 +27,9 @@ as handle (handle film over the mouth), the film's peak push, whether it ended i
 bag, and how far the bag moved and whether it still stands.
 
 With ``--out`` it writes ``dilate_probe.json`` and ``dilate_probe.png`` (per seed, the
-overhead frame before the first Dilate and after the last one or the insertion; with ``--insert``, also
-the labels at the insertion with the rim's edge loop in magenta, the convex hull A_CH
-measures in yellow and each object's footprint at its aim in white).
+overhead frame before the first Dilate and after the last one or the insertion; with
+``--insert``, also the labels at the insertion with the rim's edge loop in magenta, the
+convex hull A_CH measures in yellow and each object's footprint at its aim in white).
 """
 
 from __future__ import annotations
@@ -173,11 +173,12 @@ def probe_seed(
             insert the objects (``insertion``) and stop.
 
     Returns:
-        The seed's record: initial A_CH and ring, one entry per Dilate, and the overhead
-        frames before the first Dilate and after the last one or the insertion (``frames``), and
-        with ``insert`` the insertion's record (``insertion``; its aim picture as ``image``). A Rotate that does
-        not end done, a lost opening or an aim that finds no point ends the record with
-        ``error`` set; the rounds before it are kept.
+        The seed's record: initial A_CH and ring, one entry per Dilate, the overhead
+        frames before the first Dilate and after the last one or the insertion
+        (``frames``), and with ``insert`` the insertion's record (``insertion``, its aim
+        picture as ``image``). A Rotate that does not end done, a lost opening or an aim
+        that finds no point ends the record with ``error`` set; the rounds before it are
+        kept.
 
     """
     b.reset(seed=seed, tier=1)

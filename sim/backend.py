@@ -138,12 +138,9 @@ class MujocoBackend:
         self.spec = get_bag(bag)
         if thickness is not None:
             try:
-                t = float(thickness)
-                if not t > 0:
-                    raise ValueError(t)
-            except ValueError as e:
+                self.spec = self.spec.with_film(thickness=float(thickness))
+            except ValueError as e:  # not a number, or not > 0 (BagSpec checks)
                 raise ValueError(f"thickness must be a thickness in m > 0, got {thickness!r}") from e
-            self.spec = self.spec.with_film(thickness=t)
         if handle_thickness is not None:
             try:
                 self.spec = self.spec.with_film(handle_thickness=float(handle_thickness))

@@ -207,7 +207,7 @@ def test_a_primitive_ends_with_the_bag_at_rest(backend):
 
 
 def test_thickness_is_a_backend_option_that_reaches_the_model():
-    for bad in ("thin", "0", "-5e-5"):
+    for bad in ("thin", "0", "-5e-5", "inf"):
         with pytest.raises(ValueError, match=f"thickness must be a thickness in m > 0, got '{bad}'"):
             load_backend("mujoco", bag="train1", thickness=bad)
     base = load_backend("mujoco", bag="train1", video_fps="0")

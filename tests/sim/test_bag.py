@@ -80,3 +80,9 @@ def test_unknown_bag_lists_the_names():
 def test_yield_strains_are_two_non_negative_numbers(bad):
     with pytest.raises(ValueError, match=r"bag 'train1': yield_strain must be \(stretching, bending\) >= 0"):
         get_bag("train1").with_film(yield_strain=bad)
+
+
+@pytest.mark.parametrize("bad", [0.0, -5e-5, float("inf"), float("nan")])
+def test_film_thickness_is_a_finite_positive_number(bad):
+    with pytest.raises(ValueError, match="bag 'train1': thickness must be a finite number > 0 m"):
+        get_bag("train1").with_film(thickness=bad)
