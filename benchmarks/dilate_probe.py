@@ -23,8 +23,9 @@ opening ready (A2, E2) it inserts the objects at the tree's targets (the rim hul
 one slab per object, :func:`autobag_bt.grasping.insertion_targets`) and reports, per
 object, how far inside the rim's edge loop its aim lies (cm, in plan at the rim's height;
 negative: outside) against the object's radius, how much of its footprint the camera sees
-as handle (handle film over the mouth), the film's peak push, whether it ended in the
-bag, and how far the bag moved and whether it still stands.
+as handle (handle film over the mouth), all at the decision frame, then the film's peak
+push, how many objects ended in the bag, and how far the bag moved and whether it still
+stands. Unlike the tree it stops after a Dilate that fails, and it has no recentre guard.
 
 With ``--out`` it writes ``dilate_probe.json`` and ``dilate_probe.png`` (per seed, the
 overhead frame before the first Dilate and after the last one or the insertion; with
@@ -105,6 +106,25 @@ _PALETTE = np.array([[60, 60, 60], [200, 150, 120], [60, 60, 230], [80, 200, 80]
 """BGR of background, bag, rim, handles in the aim picture."""
 
 
+def _footprint(b: MujocoBackend, xy: np.ndarray, z: float) -> tuple[np.ndarray, float]:
+    """Pixel centre and radius of an object's footprint at height ``z`` over ``xy``, as the camera sees it."""
+    c, edge = project(np.array([[xy[0], xy[1], z], [xy[0] + OBJECT_RADIUS, xy[1], z]]), *b.resolution)
+    return c, float(np.linalg.norm(edge - c))
+
+
+def handle_cover(labels: np.ndarray, centre: np.ndarray, radius: float) -> float | None:
+    """Share of the pixels within ``radius`` of ``centre`` (pixel units) labelled handle; None off the image."""
+    vv, uu = np.mgrid[: labels.shape[0], : labels.shape[1]]
+    disc = (uu - centre[0]) ** 2 + (vv - centre[1]) ** 2 <= radius**2
+    return float((labels[disc] == int(SegClass.HANDLE)).mean()) if disc.any() else None
+
+
+def inside_cm(loop_xy: np.ndarray, xy: np.ndarray) -> float:
+    """Signed distance (cm) of ``xy`` inside the closed polygon ``loop_xy`` (m, in plan); negative outside."""
+    loop = np.asarray(loop_xy, dtype=np.float32).reshape(-1, 1, 2)
+    return float(cv2.pointPolygonTest(loop, (float(xy[0]), float(xy[1])), True)) * 100
+
+
 def _aim_image(b: MujocoBackend, seg: Segmentation, m: BagMetrics, aims: list[tuple[np.ndarray, float]]) -> np.ndarray:
     """The labels, the rim's edge loop (magenta), A_CH's hull (yellow) and each object's footprint at its aim."""
     k = 4
@@ -112,33 +132,32 @@ def _aim_image(b: MujocoBackend, seg: Segmentation, m: BagMetrics, aims: list[tu
     ring = project(b.positions()[b.scene.mesh.rim_ring], *b.resolution)
     cv2.polylines(im, [np.int32(np.asarray(m.rim_hull) * k)], True, (0, 255, 255), 1)
     cv2.polylines(im, [np.int32(ring * k)], True, (255, 0, 255), 2)
-    r = OBJECT_RADIUS / b.camera.metres_per_pixel() * k
     for xy, z in aims:
-        u, v = project(np.array([[xy[0], xy[1], z]]), *b.resolution)[0]
-        cv2.circle(im, (int(u * k), int(v * k)), max(1, int(r)), (255, 255, 255), 1)
+        (u, v), r = _footprint(b, xy, z)
+        cv2.circle(im, (int(u * k + (k - 1) / 2), int(v * k + (k - 1) / 2)), max(1, int(r * k)), (255, 255, 255), 1)
     return im[:, :, ::-1]
 
 
 def _insert(b: MujocoBackend, runner: SkillRunner, seg: Segmentation, m: BagMetrics) -> dict[str, Any]:
-    """Insert the objects where the tree would, and say where each aim lay and where each object went."""
-    targets = grasping.insertion_targets(m, len(b.scene.object_body))
+    """Insert the objects where the tree would, and say where each aim lay and where each object went.
+
+    Aims, the edge loop and the handle cover are read at the decision frame (what the tree
+    decided on); the skill aims each later object again after the earlier ones have moved
+    the bag. A fault or refusal leaves the state restored, so ``in_bag``, ``bag_moved_cm``
+    and ``standing`` are None then.
+    """
+    targets = grasping.insertion_targets(m, PAPER.protocol.objects)
     # The skill's own aim: the pixel's ray at the rim's height (sim.skills.SkillContext.opening_xy).
     ctx = SkillContext(scene=b.scene, ctl=b.ctl, grippers=b.grippers, camera=b.camera)
     aims = [ctx.opening_xy(t) for t in targets]
     x = b.positions()
-    loop = x[b.scene.mesh.rim_ring, :2].astype(np.float32).reshape(-1, 1, 2)
-    inside = [cv2.pointPolygonTest(loop, (float(xy[0]), float(xy[1])), True) * 100 for xy, _ in aims]
+    inside = [inside_cm(x[b.scene.mesh.rim_ring, :2], xy) for xy, _ in aims]
     image = _aim_image(b, seg, m, aims)
     # What the camera sees where each object goes in: the share of its footprint (at the rim's
     # height, projected) labelled handle, i.e. handle film lying over the mouth there.
-    r_px = OBJECT_RADIUS / b.camera.metres_per_pixel()
-    vv, uu = np.mgrid[: seg.labels.shape[0], : seg.labels.shape[1]]
-    covered = []
-    for xy, z in aims:
-        u, v = project(np.array([[xy[0], xy[1], z]]), *b.resolution)[0]
-        disc = (uu - u) ** 2 + (vv - v) ** 2 <= r_px**2
-        covered.append(float((seg.labels[disc] == int(SegClass.HANDLE)).mean()) if disc.any() else 0.0)
+    covered = [handle_cover(seg.labels, *_footprint(b, xy, z)) for xy, z in aims]
     out = runner.run(InsertObjects(targets=tuple(targets), release_height=PAPER.insert.release_height))
+    done = out.status is OutcomeStatus.DONE
     moved = float(np.linalg.norm(b.positions()[:, :2].mean(axis=0) - x[:, :2].mean(axis=0))) * 100
     _, _, after = _look(b)
     return {
@@ -150,9 +169,9 @@ def _insert(b: MujocoBackend, runner: SkillRunner, seg: Segmentation, m: BagMetr
         "handle_cover": covered,
         "peak_push_n": out.data.get("peak_resistance_n"),
         "objects": len(targets),
-        "in_bag": b.objects_in_bag(),
-        "bag_moved_cm": moved,
-        "standing": _standing(b),
+        "in_bag": b.objects_in_bag() if done else None,
+        "bag_moved_cm": moved if done else None,
+        "standing": _standing(b) if done else None,
         "image": image,
         "after": after,
     }
@@ -256,31 +275,46 @@ def _line(rec: dict[str, Any]) -> str:
         ins = rec["insertion"]
         aim = "/".join(f"{d:+.1f}" for d in ins["inside_ring_cm"])
         push = "/".join(f"{f:.1f}" for f in ins["peak_push_n"] or [])
-        cover = "/".join(f"{c:.0%}" for c in ins["handle_cover"])
-        parts.append(
+        cover = "/".join("-" if c is None else f"{c:.0%}" for c in ins["handle_cover"])
+        head = (
             f"Insert (A_CH {ins['A_CH']:.2f}) {ins['status']}: aims {aim} cm inside the rim"
-            f" (radius {ins['object_radius_cm']:.0f}), under handle {cover}, push {push} N;"
-            f" {ins['in_bag']}/{ins['objects']} in the bag,"
-            f" bag moved {ins['bag_moved_cm']:.0f} cm{'' if ins['standing'] else ', fell over'}"
+            f" (radius {ins['object_radius_cm']:.0f}), under handle {cover}, push {push} N"
         )
+        if ins["in_bag"] is None:
+            parts.append(f"{head}; {ins['message']}")
+        else:
+            parts.append(
+                f"{head}; {ins['in_bag']}/{ins['objects']} in the bag, bag moved {ins['bag_moved_cm']:.0f} cm"
+                + ("" if ins["standing"] else ", fell over")
+                + ("" if abs(ins["bag_moved_cm"]) < 60 else " (off the table?)")
+            )
     if "error" in rec:
         parts.append(f"stopped: {rec['error']}")
     return " | ".join(parts)
 
 
 def _insert_summary(recs: list[dict[str, Any]]) -> str:
-    ins = [r["insertion"] for r in recs if "insertion" in r]
-    if not ins:
+    every = [r["insertion"] for r in recs if "insertion" in r]
+    if not every:
         return "no opening got ready: nothing inserted"
-    aims = [d for i in ins for d in i["inside_ring_cm"]]
+    ins = [i for i in every if i["in_bag"] is not None]
+    aims = [d for i in every for d in i["inside_ring_cm"]]
+    covers = [c for i in every for c in i["handle_cover"] if c is not None]
     clear = sum(d >= OBJECT_RADIUS * 100 for d in aims)
-    return (
-        f"{len(ins)} insertions: {sum(i['in_bag'] for i in ins)}/{sum(i['objects'] for i in ins)} objects in the bag;"
-        f" aims a median {statistics.median(aims):.1f} cm inside the rim's edge loop, {clear}/{len(aims)} at least"
-        f" the object's radius ({OBJECT_RADIUS * 100:.0f} cm) inside; footprints a median"
-        f" {statistics.median(c for i in ins for c in i['handle_cover']):.0%} under a handle; bag moved a median"
-        f" {statistics.median(i['bag_moved_cm'] for i in ins):.0f} cm; fell over {sum(not i['standing'] for i in ins)}"
+    text = (
+        f"{len(every)} insertions ({len(every) - len(ins)} faulted or refused, state restored): aims a median"
+        f" {statistics.median(aims):.1f} cm inside the rim's edge loop, {clear}/{len(aims)} at least the object's"
+        f" radius ({OBJECT_RADIUS * 100:.0f} cm) inside"
     )
+    if covers:
+        text += f"; footprints a median {statistics.median(covers):.0%} under a handle"
+    if ins:
+        text += (
+            f"; of the {len(ins)} done: {sum(i['in_bag'] for i in ins)}/{sum(i['objects'] for i in ins)} objects in"
+            f" the bag, bag moved a median {statistics.median(i['bag_moved_cm'] for i in ins):.0f} cm, fell over"
+            f" {sum(not i['standing'] for i in ins)}"
+        )
+    return text
 
 
 def _summary(recs: list[dict[str, Any]]) -> str:

@@ -110,7 +110,9 @@ class BagSpec:
             raise ValueError(f"bag {self.name!r}: gusset depth {self.gusset_depth} m exceeds a round tube's")
         if not (self.thickness > 0 and math.isfinite(self.thickness)):
             raise ValueError(f"bag {self.name!r}: thickness must be a finite number > 0 m, got {self.thickness}")
-        if self.handle_thickness is not None and not self.handle_thickness > 0:
+        if self.handle_thickness is not None and not (
+            self.handle_thickness > 0 and math.isfinite(self.handle_thickness)
+        ):
             raise ValueError(f"bag {self.name!r}: handle_thickness must be > 0 m or None, got {self.handle_thickness}")
         if len(self.yield_strain) != 2 or not all(y >= 0 for y in self.yield_strain):
             got = self.yield_strain

@@ -211,14 +211,16 @@ def test_thickness_is_a_backend_option_that_reaches_the_model():
         with pytest.raises(ValueError, match=f"thickness must be a thickness in m > 0, got '{bad}'"):
             load_backend("mujoco", bag="train1", thickness=bad)
     base = load_backend("mujoco", bag="train1", video_fps="0")
-    b = load_backend("mujoco", bag="train1", thickness="3.5e-5", video_fps="0")
+    b = None
     try:
+        b = load_backend("mujoco", bag="train1", thickness="3.5e-5", video_fps="0")
         assert b.spec.thickness == 3.5e-5 and b.spec.handle_thickness is None
         # The compiled membrane stiffness scales with the thickness (0.7x the default 5e-5 m).
         k0, k = base.scene.model.flex_stiffness, b.scene.model.flex_stiffness
         assert np.allclose(k, 0.7 * k0) and np.abs(k0).max() > 0
     finally:
-        b.close()
+        if b is not None:
+            b.close()
         base.close()
 
 

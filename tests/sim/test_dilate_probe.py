@@ -4,9 +4,11 @@ import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from autobag_bt.params import PAPER
+from autobag_bt.perception import SegClass
 
 pytestmark = pytest.mark.sim
 
@@ -53,8 +55,23 @@ def test_probe_inserts_where_the_tree_would_and_says_where_the_aims_lay(tmp_path
     assert len(ins["inside_ring_cm"]) == 2 and all(abs(d) < 30 for d in ins["inside_ring_cm"])
     assert len(ins["handle_cover"]) == 2 and all(0.0 <= c <= 1.0 for c in ins["handle_cover"])
     assert len(ins["peak_push_n"]) == 2 and 0 <= ins["in_bag"] <= 2 and ins["bag_moved_cm"] >= 0
+    # The first object meets the film at the decision frame's aim, which is on the rim's loop.
+    assert ins["peak_push_n"][0] > 0 and ins["inside_ring_cm"][0] < ins["object_radius_cm"]
     assert "image" not in ins and "after" not in ins
     assert (tmp_path / "dilate_probe.png").stat().st_size > 1000
+
+
+def test_aim_geometry_inside_the_loop_and_under_the_handles():
+    probe = _load()
+    square = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])  # 10 cm, in plan
+    assert probe.inside_cm(square, np.array([0.05, 0.05])) == pytest.approx(5.0, abs=1e-4)
+    assert probe.inside_cm(square, np.array([0.12, 0.05])) == pytest.approx(-2.0, abs=1e-4)
+    labels = np.zeros((20, 20), dtype=np.uint8)
+    labels[:, 10:] = int(SegClass.HANDLE)  # right half is handle
+    assert probe.handle_cover(labels, np.array([15.0, 10.0]), 3.0) == 1.0
+    assert probe.handle_cover(labels, np.array([4.0, 10.0]), 3.0) == 0.0
+    assert probe.handle_cover(labels, np.array([9.5, 10.0]), 4.0) == pytest.approx(0.5, abs=0.1)
+    assert probe.handle_cover(labels, np.array([-30.0, 10.0]), 3.0) is None
 
 
 @pytest.mark.parametrize("bad", [["--seeds", "0"], ["--distance", "-0.01"], ["--torque-limit", "9"], ["--option", "x"]])
