@@ -82,16 +82,13 @@ def _standing(b: MujocoBackend) -> bool:
     return bool(z.mean() > STANDING * b.spec.body_height)
 
 
-def _caption(rgb: np.ndarray, text: str) -> np.ndarray:
-    im = cv2.resize(rgb[:, :, ::-1], None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST)
-    cv2.putText(im, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
-    return im
-
-
-def _caption_fit(rgb: np.ndarray, shape: tuple[int, ...], text: str) -> np.ndarray:
-    """``rgb`` (or black if empty) resized to ``shape`` and captioned, BGR like :func:`_caption`."""
-    h, w = shape[:2]
-    im = cv2.resize(rgb[:, :, ::-1], (w, h)) if rgb.size else np.zeros((h, w, 3), np.uint8)
+def _caption(rgb: np.ndarray, text: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """``rgb`` as BGR, doubled (or resized to ``shape``; black if empty), with ``text`` on it."""
+    if shape is None:
+        im = cv2.resize(rgb[:, :, ::-1], None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST)
+    else:
+        h, w = shape[:2]
+        im = cv2.resize(rgb[:, :, ::-1], (w, h)) if rgb.size else np.zeros((h, w, 3), np.uint8)
     cv2.putText(im, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
     return im
 
@@ -125,15 +122,15 @@ def inside_cm(loop_xy: np.ndarray, xy: np.ndarray) -> float:
     return float(cv2.pointPolygonTest(loop, (float(xy[0]), float(xy[1])), True)) * 100
 
 
-def _aim_image(b: MujocoBackend, seg: Segmentation, m: BagMetrics, aims: list[tuple[np.ndarray, float]]) -> np.ndarray:
-    """The labels, the rim's edge loop (magenta), A_CH's hull (yellow) and each object's footprint at its aim."""
+def _aim_image(
+    seg: Segmentation, m: BagMetrics, ring_px: np.ndarray, footprints: list[tuple[np.ndarray, float]]
+) -> np.ndarray:
+    """The labels, the rim's edge loop (magenta), A_CH's hull (yellow) and each object's footprint (white)."""
     k = 4
     im = cv2.resize(_PALETTE[seg.labels], None, fx=k, fy=k, interpolation=cv2.INTER_NEAREST)
-    ring = project(b.positions()[b.scene.mesh.rim_ring], *b.resolution)
     cv2.polylines(im, [np.int32(np.asarray(m.rim_hull) * k)], True, (0, 255, 255), 1)
-    cv2.polylines(im, [np.int32(ring * k)], True, (255, 0, 255), 2)
-    for xy, z in aims:
-        (u, v), r = _footprint(b, xy, z)
+    cv2.polylines(im, [np.int32(ring_px * k)], True, (255, 0, 255), 2)
+    for (u, v), r in footprints:
         cv2.circle(im, (int(u * k + (k - 1) / 2), int(v * k + (k - 1) / 2)), max(1, int(r * k)), (255, 255, 255), 1)
     return im[:, :, ::-1]
 
@@ -151,11 +148,13 @@ def _insert(b: MujocoBackend, runner: SkillRunner, seg: Segmentation, m: BagMetr
     ctx = SkillContext(scene=b.scene, ctl=b.ctl, grippers=b.grippers, camera=b.camera)
     aims = [ctx.opening_xy(t) for t in targets]
     x = b.positions()
-    inside = [inside_cm(x[b.scene.mesh.rim_ring, :2], xy) for xy, _ in aims]
-    image = _aim_image(b, seg, m, aims)
+    ring = x[b.scene.mesh.rim_ring]
+    inside = [inside_cm(ring[:, :2], xy) for xy, _ in aims]
     # What the camera sees where each object goes in: the share of its footprint (at the rim's
     # height, projected) labelled handle, i.e. handle film lying over the mouth there.
-    covered = [handle_cover(seg.labels, *_footprint(b, xy, z)) for xy, z in aims]
+    footprints = [_footprint(b, xy, z) for xy, z in aims]
+    covered = [handle_cover(seg.labels, c, r) for c, r in footprints]
+    image = _aim_image(seg, m, project(ring, *b.resolution), footprints)
     out = runner.run(InsertObjects(targets=tuple(targets), release_height=PAPER.insert.release_height))
     done = out.status is OutcomeStatus.DONE
     moved = float(np.linalg.norm(b.positions()[:, :2].mean(axis=0) - x[:, :2].mean(axis=0))) * 100
@@ -399,7 +398,7 @@ def main(argv: list[str] | None = None) -> int:
             row = [_caption(r["frames"][0], f"seed {r['seed']} before"), _caption(r["frames"][1], "after")]
             if args.insert:
                 aim = r["insertion"].pop("image") if "insertion" in r else np.zeros((0, 0, 3), np.uint8)
-                row.append(_caption_fit(aim, row[0].shape, "aims" if aim.size else "not inserted"))
+                row.append(_caption(aim, "aims" if aim.size else "not inserted", row[0].shape))
             rows.append(np.hstack(row))
         cv2.imwrite(str(args.out / "dilate_probe.png"), np.vstack(rows))
         for r in recs:
