@@ -292,6 +292,7 @@ class MujocoBackend:
         self.air.reset()
         self.friction.extra_normal = None
         mujoco.mj_forward(m, d)
+        self.monitor.rebase()  # mj_resetData zeroed MuJoCo's warning counters
         self.ctl.begin(None)
         self._set_phase("settle")
 

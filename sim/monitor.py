@@ -62,8 +62,15 @@ class PhysicsMonitor:
         return int(w[mujoco.mjtWarning.mjWARN_BADQACC].number)
 
     def rebase(self) -> None:
-        """Accept the current warning counters (after a reset or a state restore)."""
+        """Start afresh from the current state (after a reset, a state restore, a new primitive).
+
+        Accepts the current warning counters (``mj_resetData`` zeroes them) and restarts the
+        every-``limits.every``-steps schedule, so that whether a brief spike is seen depends
+        on the state and the steps since the rebase, not on what ran before it: a backend
+        reused across seeds decides as a fresh one does.
+        """
         self._warnings = self._warning_count()
+        self._count = 0
         self.max_stretch_seen = 1.0
 
     def strain(self) -> tuple[float, float]:

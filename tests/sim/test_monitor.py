@@ -1,0 +1,56 @@
+"""The physics monitor decides from the state and the steps since its last rebase, not from history."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from sim.bag import get_bag
+from sim.monitor import MonitorLimits, PhysicsError, PhysicsMonitor
+from sim.scene import build_scene
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene(get_bag("train1"))
+
+
+def _first_raising_call(monitor: PhysicsMonitor, calls: int = 30) -> int | None:
+    for i in range(1, calls + 1):
+        try:
+            monitor.check()
+        except PhysicsError:
+            return i
+    return None
+
+
+def _stretch(scene, factor: float) -> None:
+    mujoco.mj_resetData(scene.model, scene.data)
+    c = scene.rest.mean(axis=0)
+    scene.set_positions(c + (scene.rest - c) * factor)  # every edge `factor` times its rest length
+
+
+def test_the_check_schedule_restarts_at_a_rebase(scene):
+    # A torn state is seen on the same step after a rebase whatever ran before: otherwise a
+    # backend reused across seeds faults where a fresh one does not (session 10's seed 7).
+    limits = MonitorLimits(every=10)
+    _stretch(scene, 1.0)
+    fresh, used = PhysicsMonitor(scene, limits), PhysicsMonitor(scene, limits)
+    for _ in range(3):  # an earlier primitive's steps on the used one
+        used.check()
+    _stretch(scene, 3.0)
+    fresh.rebase()
+    used.rebase()
+    assert _first_raising_call(fresh) == 10
+    assert _first_raising_call(used) == 10
+
+
+def test_a_reset_after_a_blow_up_makes_the_same_state(backend):
+    # mj_resetData zeroes MuJoCo's warning counters; a monitor still holding the old count
+    # took the zero for a new bad acceleration and spoiled the reset's first attempt.
+    backend.reset(seed=1, tier=1)
+    clean, attempts = backend.positions(), backend.tier_report["attempts"]
+    backend.scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 2  # an earlier blow-up
+    backend.monitor.rebase()
+    backend.reset(seed=1, tier=1)
+    assert backend.tier_report["attempts"] == attempts
+    assert np.array_equal(backend.positions(), clean)
