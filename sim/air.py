@@ -61,15 +61,19 @@ class AirModel:
 
     Args:
         mesh: The bag shell (its triangles, rim ring and body triangles are used).
-        vertex_mass: Mass of one vertex (kg).
+        vertex_mass: Mass (kg) of every vertex, or ``(N,)`` each vertex's.
         params: Parameters.
 
     """
 
-    def __init__(self, mesh: BagMesh, vertex_mass: float, params: AirParams | None = None) -> None:
+    def __init__(self, mesh: BagMesh, vertex_mass: float | np.ndarray, params: AirParams | None = None) -> None:
         self.params = params or AirParams()
         self.mesh = mesh
         self.vertex_mass = vertex_mass
+        # Mass of each triangle's three corners (what the drag limit below may stop).
+        self._corner_mass: float | np.ndarray = (
+            3 * vertex_mass if np.ndim(vertex_mass) == 0 else np.asarray(vertex_mass)[mesh.elements].sum(axis=1)
+        )
         self.elements = mesh.elements
         self.body_elements = mesh.elements[mesh.body]
         n, t = mesh.nvert, len(mesh.elements)
@@ -116,7 +120,7 @@ class AirModel:
         vn = np.einsum("ij,ij->i", vc, n)
         drag = 0.5 * p.density * p.drag_coefficient * area * np.abs(vn) * vn
         # Never more than what stops the element's normal motion within one step.
-        limit = 0.5 * 3 * self.vertex_mass * np.abs(vn) / dt
+        limit = 0.5 * self._corner_mass * np.abs(vn) / dt
         drag = np.clip(drag, -limit, limit)
         fe = -drag[:, None] * n
 
@@ -162,7 +166,7 @@ class TableFriction:
 
     Args:
         radius: Flex radius (m): a vertex at this height rests on the table.
-        vertex_mass: Mass of one vertex (kg).
+        vertex_mass: Mass (kg) of every vertex, or ``(N,)`` each vertex's.
         half_extent: Half sizes ``(x, y)`` of the table top (m).
         params: Parameters.
         floor: Height (m) of the floor below the table.
@@ -172,7 +176,7 @@ class TableFriction:
     def __init__(
         self,
         radius: float,
-        vertex_mass: float,
+        vertex_mass: float | np.ndarray,
         half_extent: tuple[float, float],
         params: FrictionParams | None = None,
         floor: float = -0.75,
@@ -240,12 +244,14 @@ class TableFriction:
         p = self.params
         vt = v[on, :2]
         speed = np.linalg.norm(vt, axis=1)
-        normal = np.full(len(vt), self.vertex_mass * gravity)
+        scalar = np.ndim(self.vertex_mass) == 0
+        mass = self.vertex_mass if scalar else np.asarray(self.vertex_mass)[on]
+        normal = np.full(len(vt), self.vertex_mass * gravity) if scalar else mass * gravity
         if self.extra_normal is not None:
             normal = normal + self.extra_normal[on]
         if self.load is not None:
             normal = normal + self.load[on]
-        viscous = self.vertex_mass / p.relax_time * speed
+        viscous = mass / p.relax_time * speed
         mag = np.minimum(viscous, p.mu * normal)
         f[on, :2] = -vt * (mag / np.maximum(speed, 1e-9))[:, None]
         if p.share_weight:
@@ -254,10 +260,11 @@ class TableFriction:
             # bottom. That load moves with the film it carries, so its friction acts on the
             # touching vertices' common motion (stopping it in relax_time at most, as for
             # the mass carried); per vertex, a force that large would make them chatter.
-            weight = self.vertex_mass * len(x) * gravity
+            weight = self.vertex_mass * len(x) * gravity if scalar else float(np.sum(self.vertex_mass)) * gravity
+            own = len(vt) * self.vertex_mass * gravity if scalar else float(mass.sum()) * gravity
             # The ties' pull also carries the film's inertia while the grippers swing it; no
             # more than the bag's weight can rest on the table however they pull.
-            extra = weight - min(max(held, 0.0), weight) - len(vt) * self.vertex_mass * gravity
+            extra = weight - min(max(held, 0.0), weight) - own
             if extra > 0.0:
                 mean = vt.mean(axis=0)
                 s = float(np.linalg.norm(mean))

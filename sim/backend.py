@@ -105,12 +105,15 @@ class MujocoBackend:
         thickness: Film thickness (m) of the bag's body (and of handles without a
             thickness of their own), overriding :attr:`~sim.bag.BagSpec.thickness`
             (``--option thickness=3.5e-5``; the default is 2.5x real film, docs/sim.md).
+        mass_lumping: How the film's mass is shared among the vertices, overriding
+            :attr:`~sim.bag.BagSpec.mass_lumping` (``--option mass_lumping=uniform``: every
+            vertex the same, as before 2026-12-13's eleventh evaluation).
 
     Raises:
         UnknownBagError: For an unknown bag name (the message lists the known ones).
         ValueError: For an unknown self-collision policy, tier or friction model, or a
-            handle or body thickness that is not a positive number, or a bending yield
-            that is not a number >= 0.
+            handle or body thickness that is not a positive number, a bending yield
+            that is not a number >= 0, or an unknown mass lumping.
 
     """
 
@@ -131,6 +134,7 @@ class MujocoBackend:
         handle_thickness: float | str | None = None,
         bending_yield: float | str | None = None,
         thickness: float | str | None = None,
+        mass_lumping: str | None = None,
     ) -> None:
         self.video_fps = float(video_fps)
         if self.video_fps < 0:  # before the scene is built: bad input costs nothing
@@ -151,6 +155,8 @@ class MujocoBackend:
                 self.spec = self.spec.with_film(yield_strain=(self.spec.yield_strain[0], float(bending_yield)))
             except ValueError as e:  # not a number, or negative (BagSpec checks)
                 raise ValueError(f"bending_yield must be a strain >= 0, got {bending_yield!r}") from e
+        if mass_lumping is not None:
+            self.spec = self.spec.with_film(mass_lumping=mass_lumping)  # BagSpec names the choices
         if isinstance(friction, str):
             if friction not in FRICTION_MODELS:
                 raise ValueError(f"friction must be one of {tuple(FRICTION_MODELS)}, got {friction!r}")
@@ -166,7 +172,12 @@ class MujocoBackend:
         self.resolution = _parse_resolution(resolution)
         self.scene = build_scene(self.spec)
         m = self.scene.model
-        self._vertex_mass = float(m.body_mass[self.scene.vert_body[0]])
+        # mass_lumping="uniform" keeps the one vertex mass the friction and air models had
+        # before masses were lumped by area (its numbers reproduce); "area", each vertex's own.
+        uniform = self.spec.mass_lumping == "uniform"
+        self._vertex_mass: float | np.ndarray = (
+            float(m.body_mass[self.scene.vert_body[0]]) if uniform else self.scene.vertex_mass
+        )
         self.air = AirModel(self.scene.mesh, self._vertex_mass, air)
         self.friction = TableFriction(
             self.spec.radius, self._vertex_mass, (TABLE_SIZE[0] / 2, TABLE_SIZE[1] / 2), friction

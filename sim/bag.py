@@ -38,6 +38,10 @@ PATTERNS = ("plain", "stripes", "dots", "logo", "checker")
 """Printed patterns a bag may carry (a hint for the renderer's texture)."""
 
 
+MASS_LUMPING = ("area", "uniform")
+"""How :class:`BagSpec` shares the film's mass among the vertices (:attr:`BagSpec.mass_lumping`)."""
+
+
 @dataclass(frozen=True)
 class BagSpec:
     """Parameters of one bag.
@@ -71,6 +75,11 @@ class BagSpec:
             bending) shove the whole 10 g bag (``docs/sim.md``).
         damping: Rayleigh damping of the elasticity (s).
         yield_strain: Plastic yield strains (stretching, bending); 0 is purely elastic.
+        mass_lumping: How the film's mass is shared among the mesh vertices: ``"area"``,
+            each vertex carries a third of every triangle around it (lumped mass, what a
+            film of even thickness weighs); ``"uniform"``, every vertex the same (MuJoCo
+            flexcomp's split, which on this mesh makes the rim and the handles, where the
+            cells are small, 1.2-1.6x too heavy for their film; see ``docs/sim.md``).
         radius: Collision radius of the shell (m).
         friction: Sliding friction of the film on the table.
         spacing: Target edge length around the tube (m).
@@ -96,6 +105,7 @@ class BagSpec:
     handle_thickness: float | None = None
     damping: float = 2e-4
     yield_strain: tuple[float, float] = (0.0, 1e-3)
+    mass_lumping: str = "area"
     radius: float = 0.002
     friction: float = 0.6
     spacing: float = 0.028
@@ -117,6 +127,10 @@ class BagSpec:
         if len(self.yield_strain) != 2 or not all(y >= 0 for y in self.yield_strain):
             got = self.yield_strain
             raise ValueError(f"bag {self.name!r}: yield_strain must be (stretching, bending) >= 0, got {got}")
+        if self.mass_lumping not in MASS_LUMPING:
+            raise ValueError(
+                f"bag {self.name!r}: mass_lumping must be one of {MASS_LUMPING}, got {self.mass_lumping!r}"
+            )
 
     @property
     def body_height(self) -> float:
@@ -236,6 +250,22 @@ class BagMesh:
     def nvert(self) -> int:
         """Number of vertices."""
         return len(self.points)
+
+    def lumped_areas(self, elements: np.ndarray | None = None) -> np.ndarray:
+        """``(N,)`` film area (m^2) each vertex stands for: a third of each triangle it is in.
+
+        Args:
+            elements: Indices of the triangles to count (default: all); a vertex in none
+                of them gets 0.
+
+        """
+        tri = self.elements if elements is None else self.elements[elements]
+        p = self.points
+        area = 0.5 * np.linalg.norm(np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]]), axis=1)
+        out = np.zeros(self.nvert)
+        for k in range(3):
+            np.add.at(out, tri[:, k], area / 3.0)
+        return out
 
     def edges(self) -> np.ndarray:
         """Unique undirected edges ``(E, 2)`` of the triangles."""

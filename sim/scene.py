@@ -305,6 +305,8 @@ class Scene:
         copy_of: ``(K,)`` mesh vertex each handle-flex copy of a rim vertex is tied to
             (empty with one flex); ``copy_dof``, ``copy_qpos``: ``(K, 3)`` its dofs and qpos.
         edges: ``(E, 2)`` mesh edges and ``rest_len`` their rest lengths.
+        vertex_mass: ``(N,)`` mass (kg) of each bag vertex, its handle-flex copy's included
+            (they move as one); they sum to the bag's mass (:attr:`BagSpec.mass_lumping`).
         mocap: ``{"left": id, "right": id}`` mocap index of each gripper.
         gripper_body: body id of each gripper.
         fingers: geom ids of each gripper's two fingers.
@@ -328,6 +330,7 @@ class Scene:
     copy_qpos: np.ndarray
     edges: np.ndarray
     rest_len: np.ndarray
+    vertex_mass: np.ndarray
     mocap: dict[str, int]
     gripper_body: dict[str, int]
     fingers: dict[str, tuple[int, int]]
@@ -449,6 +452,7 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
         copy_body.extend(bodies[~first])
         copy_of.extend(part.vertices[~first])
     flex = flexes[0]
+    vertex_mass = _lump_masses(model, data, mesh)
     vert_dof, vert_qpos = _slides(model, vert_body)
     copy_dof, copy_qpos = _slides(model, np.array(copy_body, dtype=int))
     edges = mesh.edges()
@@ -481,6 +485,7 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
         copy_qpos=copy_qpos,
         edges=edges,
         rest_len=rest_len,
+        vertex_mass=vertex_mass,
         mocap={g: int(model.body_mocapid[bid(f"{g}_gripper_target")]) for g in grippers},
         gripper_body={g: bid(f"{g}_gripper") for g in grippers},
         fingers={g: (gid(f"{g}_gripper_finger_a"), gid(f"{g}_gripper_finger_b")) for g in grippers},
@@ -490,6 +495,34 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
         object_qpos=[int(model.jnt_qposadr[model.body_jntadr[b]]) for b in obj_body],
         object_geoms=[(gid(f"object_{i}_body"), gid(f"object_{i}_cap")) for i in objects],
     )
+
+
+def _lump_masses(model: mujoco.MjModel, data: mujoco.MjData, mesh: BagMesh) -> np.ndarray:
+    """Give each flex vertex body its share of the film's mass; return each mesh vertex's mass.
+
+    The flexcomp splits its mass evenly over its vertices. With ``mass_lumping="area"``
+    each vertex body gets instead the mass of a third of each of its flex's triangles (a
+    rim vertex in both flexes: the body's triangles to the body's vertex, the handles'
+    to the copy), and the model's mass-derived constants are recomputed.
+
+    Returns:
+        ``(N,)`` mass of each mesh vertex, its copy's included.
+
+    """
+    spec = mesh.spec
+    out = np.zeros(mesh.nvert)
+    total = mesh.lumped_areas().sum()
+    for part in flex_parts(mesh):
+        f = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, part.name)
+        vadr = model.flex_vertadr[f]
+        bodies = model.flex_vertbodyid[vadr : vadr + len(part.vertices)]
+        if spec.mass_lumping == "area":
+            model.body_mass[bodies] = spec.mass * mesh.lumped_areas(part.elements)[part.vertices] / total
+        out[part.vertices] += model.body_mass[bodies]
+    if spec.mass_lumping == "area":
+        mujoco.mj_setConst(model, data)
+        mujoco.mj_forward(model, data)
+    return out
 
 
 def camera_model(width: int, height: int) -> CameraModel:

@@ -9,6 +9,7 @@ from autobag_bt.backend import Backend, CancelToken, OutcomeStatus, load_backend
 from autobag_bt.perception import SegClass
 from autobag_bt.primitives import Dilate, Recenter, Shake
 from sim.bag import get_bag
+from sim.control import REST_HOLD
 from sim.demo import bag_centre, demo_primitive
 from sim.scene import PERCEPTION_RESOLUTION, project
 from tests.sim.conftest import run
@@ -194,8 +195,8 @@ def test_settle_waits_for_rest_and_gives_up_at_its_limit(backend):
     pos[:, 2] += 0.05  # let go 5 cm above the table: it falls and moves for a while
     backend.scene.set_positions(pos)
     assert backend.ctl.settle(0.2) >= 0.2
-    waited = backend.ctl.settle(4.0)  # 2.4 s measured
-    assert 0.5 < waited < 4.0
+    waited = backend.ctl.settle(4.0)  # 0.46 s measured (2.4 s with the masses split evenly)
+    assert REST_HOLD + 0.1 < waited < 4.0  # it waited for the film to stop, then held
 
 
 def test_a_primitive_ends_with_the_bag_at_rest(backend):
@@ -234,3 +235,31 @@ def test_bending_yield_is_a_backend_option_that_reaches_the_model():
         assert np.allclose(b.scene.model.flex_yield[0], b.spec.yield_strain)
     finally:
         b.close()
+
+
+def test_the_film_mass_is_lumped_by_area_unless_the_option_asks_for_uniform():
+    from sim.scene import build_scene
+
+    spec = get_bag("train1")
+    sc = build_scene(spec)
+    areas = sc.mesh.lumped_areas()
+    m = sc.model.body_mass[sc.vert_body]
+    assert spec.mass_lumping == "area"
+    assert m.sum() == pytest.approx(spec.mass) and sc.vertex_mass.sum() == pytest.approx(spec.mass)
+    assert np.allclose(m, spec.mass * areas / areas.sum())
+    # The rim's small cells weigh less than the wall's large ones (uniform gave them the same).
+    wall = np.flatnonzero(np.abs(sc.mesh.points[:, 2] - 0.15) < 0.03)
+    assert sc.vertex_mass[sc.mesh.rim_ring].mean() < 0.8 * sc.vertex_mass[wall].mean()
+    # Handles of their own flex: the copies of the rim vertices carry the handles' share.
+    two = build_scene(spec.with_film(handle_thickness=2e-5))
+    assert np.allclose(two.vertex_mass, sc.vertex_mass)
+    copies = two.model.body_mass[[two.model.dof_bodyid[d] for d in two.copy_dof[:, 0]]]
+    assert np.all(copies > 0) and two.model.body_mass[two.vert_body].sum() + copies.sum() == pytest.approx(spec.mass)
+    b = load_backend("mujoco", bag="train1", mass_lumping="uniform", video_fps="0")
+    try:
+        vm = b.scene.model.body_mass[b.scene.vert_body]
+        assert np.all(vm == vm[0]) and b.friction.vertex_mass == vm[0]
+    finally:
+        b.close()
+    with pytest.raises(ValueError, match="mass_lumping must be one of"):
+        load_backend("mujoco", bag="train1", mass_lumping="even")

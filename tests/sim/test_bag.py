@@ -86,3 +86,21 @@ def test_yield_strains_are_two_non_negative_numbers(bad):
 def test_film_thickness_is_a_finite_positive_number(bad):
     with pytest.raises(ValueError, match="bag 'train1': thickness must be a finite number > 0 m"):
         get_bag("train1").with_film(thickness=bad)
+
+
+def test_lumped_areas_share_each_triangle_in_thirds():
+    mesh = build_mesh("train1")
+    p, tri = mesh.points, mesh.elements
+    area = 0.5 * np.linalg.norm(np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]]), axis=1)
+    lumped = mesh.lumped_areas()
+    assert lumped.sum() == pytest.approx(area.sum())
+    k = int(tri[0, 0])
+    assert lumped[k] == pytest.approx(area[np.any(tri == k, axis=1)].sum() / 3)
+    # Counted over the handles' triangles only, the body's vertices get nothing.
+    hand = mesh.lumped_areas(np.flatnonzero(~mesh.body))
+    assert np.all(hand[mesh.bottom] == 0.0) and np.all(hand[np.concatenate(mesh.handles)] > 0.0)
+
+
+def test_mass_lumping_is_one_of_the_named_choices():
+    with pytest.raises(ValueError, match=r"bag 'train1': mass_lumping must be one of \('area', 'uniform'\)"):
+        get_bag("train1").with_film(mass_lumping="even")

@@ -70,3 +70,14 @@ def test_a_slow_vertex_is_stopped_as_the_film_it_carries_would_be():
     np.testing.assert_allclose(f[:10, 0], -(100 * VERTEX_MASS / 10) / 0.02 * 1e-3)
     own = _friction(share=False).forces(x, v, G)
     np.testing.assert_allclose(own[:10, 0], -VERTEX_MASS / 0.02 * 1e-3)
+
+
+def test_each_vertex_is_held_by_its_own_weight_when_masses_differ():
+    x, v = _standing_bag()
+    masses = np.full(100, VERTEX_MASS)
+    masses[:5] *= 3.0  # five heavy vertices on the table
+    f = TableFriction(RADIUS, masses, (0.45, 0.35), FrictionParams(share_weight=False)).forces(x, v, G)
+    assert f[0, 0] == pytest.approx(-0.6 * 3 * VERTEX_MASS * G)
+    assert f[9, 0] == pytest.approx(-0.6 * VERTEX_MASS * G)
+    shared = TableFriction(RADIUS, masses, (0.45, 0.35), FrictionParams(share_weight=True)).forces(x, v, G)
+    assert shared[:, 0].sum() == pytest.approx(-0.6 * masses.sum() * G)  # the whole bag's weight, as before

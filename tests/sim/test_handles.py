@@ -42,12 +42,14 @@ def test_thin_handles_are_a_second_flex_tied_to_the_rim(scenes):
     assert set(shared) <= set(mesh.rim_ring)
     ties = [i for i in range(m.neq) if (m.equality(i).name or "").startswith("handle_tie_")]
     assert len(ties) == len(shared) == len(hand.vertices) - len(mesh.handles[0]) - len(mesh.handles[1])
-    # The film's mass is the bag's, spread evenly over every vertex body of both flexes.
-    bodies = np.concatenate(
-        [m.flex_vertbodyid[m.flex_vertadr[f] : m.flex_vertadr[f] + m.flex_vertnum[f]] for f in two.flexes]
-    )
-    assert m.body_mass[bodies].sum() == pytest.approx(mesh.spec.mass, rel=1e-4)
-    assert np.ptp(m.body_mass[bodies]) < 1e-9
+    # The film's mass is the bag's, lumped by area: each flex's vertex bodies carry a third
+    # of each of that flex's triangles (a shared rim vertex's copy, its handle triangles).
+    total = mesh.lumped_areas().sum()
+    for f, part in zip(two.flexes, (body, hand), strict=True):
+        bodies = m.flex_vertbodyid[m.flex_vertadr[f] : m.flex_vertadr[f] + m.flex_vertnum[f]]
+        share = mesh.spec.mass * mesh.lumped_areas(part.elements)[part.vertices] / total
+        assert np.allclose(m.body_mass[bodies], share)
+    assert two.vertex_mass.sum() == pytest.approx(mesh.spec.mass)
 
 
 def test_a_tied_copy_follows_set_positions_and_stays_at_its_vertex(scenes):
