@@ -43,8 +43,22 @@ def _place(points: np.ndarray, rot: np.ndarray, offset: np.ndarray, radius: floa
 
 
 def _run(backend: MujocoBackend, duration: float, field=None) -> None:  # noqa: ANN001
-    """Step for ``duration`` with an optional extra force field ``field(x, v) -> (N, 3)``."""
+    """Step for ``duration`` with an optional extra force field ``field(x, v) -> (N, 3)``.
+
+    The recipes' fields were tuned on vertices of one mass; with masses lumped by area
+    (:attr:`sim.bag.BagSpec.mass_lumping`) each vertex's force is scaled by its mass over
+    the mean, so every vertex is moved as it was (the same acceleration: a light rim
+    vertex is not squeezed 4x harder, and the damping terms stay stable on it).
+    """
     ctl = backend.ctl
+    sc = backend.scene
+    if field is not None and sc.mesh.spec.mass_lumping != "uniform":
+        scale = (sc.vertex_mass / sc.vertex_mass.mean())[:, None]
+        shaped = field
+
+        def field(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return shaped(x, v) * scale
+
     ctl.field = field
     try:
         ctl.wait(duration)
