@@ -477,6 +477,7 @@ class MujocoBackend:
             "height_m": float(x[:, 2].max()),
             "objects_in_bag": self.objects_in_bag(),
             "lifted": self.bag_lifted(),
+            "on_table": self.bag_in_workspace() and bool(x[:, 2].min() > -0.01),
         }
 
     # -------------------------------------------------------------- internals

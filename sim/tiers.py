@@ -58,7 +58,7 @@ class TierReport:
     """A classified state.
 
     Attributes:
-        tier: 1, 2 or 3; 0 for a bag already open (in no tier).
+        tier: 1, 2 or 3; 0 for a bag in no tier (already open, or off the table).
         tilt_deg: Angle of the opening normal from +z (0 up, 90 sideways, 180 down).
         rim_pixels: Rim pixels in the overhead labels.
         handle_pixels: Handle pixels in the overhead labels.
@@ -98,6 +98,9 @@ def classify(
         The tier and the measurements behind it.
     """
     c = criteria or TierCriteria()
+    if not state.get("on_table", True):
+        # A recipe can throw the bag off the table (a tier-3 drop did): no trial starts so.
+        return TierReport(0, 0.0, 0, 0, 0.0, 0.0, reason="off the table")
     normal = np.asarray(state["opening_normal"], dtype=float)
     nz = float(normal[2]) if np.linalg.norm(normal) > 0 else 0.0
     tilt = math.degrees(math.acos(max(-1.0, min(1.0, nz))))

@@ -60,3 +60,9 @@ def test_classify_measures_a_ch_like_the_controller():
     assert report.hull_area_ratio == pytest.approx(m.hull_area_ratio)
     assert report.area_ratio == pytest.approx(m.area_ratio)
     assert report.hull_area_ratio == pytest.approx(31**2 / 5_000)
+
+
+def test_a_bag_off_the_table_is_in_no_tier():
+    # What a tier-3 drop once left: a compressed-looking speck on the floor, filed as tier 3.
+    report = classify({**state(120), "on_table": False}, labels(0, 200, 0), CAL)
+    assert report.tier == 0 and report.reason == "off the table"
