@@ -81,7 +81,7 @@ class PhysicsMonitor:
         return float(ratio.max()), float(ratio.min())
 
     def check(self, force: bool = False) -> None:
-        """Raise :class:`PhysicsError` if the state is invalid (every ``limits.every`` calls).
+        """Raise :class:`PhysicsError` if the state is invalid (every ``limits.every`` calls since the last rebase).
 
         Args:
             force: Check now regardless of the step counter.

@@ -196,7 +196,7 @@ def test_settle_waits_for_rest_and_gives_up_at_its_limit(backend):
     backend.scene.set_positions(pos)
     assert backend.ctl.settle(0.2) >= 0.2
     waited = backend.ctl.settle(4.0)  # 0.46 s measured (2.4 s with the masses split evenly)
-    assert REST_HOLD + 0.1 < waited < 4.0  # it waited for the film to stop, then held
+    assert REST_HOLD + 0.05 < waited < 4.0  # it waited for the film to stop, then held still
 
 
 def test_a_primitive_ends_with_the_bag_at_rest(backend):

@@ -74,10 +74,13 @@ def test_a_slow_vertex_is_stopped_as_the_film_it_carries_would_be():
 
 def test_each_vertex_is_held_by_its_own_weight_when_masses_differ():
     x, v = _standing_bag()
+    x = x[np.r_[50:100, 0:50]]  # the ten on the table are vertices 50-59, not the first ten
     masses = np.full(100, VERTEX_MASS)
-    masses[:5] *= 3.0  # five heavy vertices on the table
+    masses[[52, 55, 80]] *= 3.0  # two heavy vertices on the table, one up the wall
     f = TableFriction(RADIUS, masses, (0.45, 0.35), FrictionParams(share_weight=False)).forces(x, v, G)
-    assert f[0, 0] == pytest.approx(-0.6 * 3 * VERTEX_MASS * G)
-    assert f[9, 0] == pytest.approx(-0.6 * VERTEX_MASS * G)
+    assert f[52, 0] == pytest.approx(-0.6 * 3 * VERTEX_MASS * G)
+    assert f[53, 0] == pytest.approx(-0.6 * VERTEX_MASS * G)
+    assert np.all(f[:50] == 0.0) and np.all(f[60:] == 0.0)
+    assert f[:, 0].sum() == pytest.approx(-0.6 * 14 * VERTEX_MASS * G)  # 8 light + 2 heavy on the table
     shared = TableFriction(RADIUS, masses, (0.45, 0.35), FrictionParams(share_weight=True)).forces(x, v, G)
     assert shared[:, 0].sum() == pytest.approx(-0.6 * masses.sum() * G)  # the whole bag's weight, as before

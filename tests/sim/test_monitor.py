@@ -8,6 +8,8 @@ from sim.bag import get_bag
 from sim.monitor import MonitorLimits, PhysicsError, PhysicsMonitor
 from sim.scene import build_scene
 
+pytestmark = pytest.mark.sim
+
 
 @pytest.fixture(scope="module")
 def scene():
