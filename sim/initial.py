@@ -43,22 +43,8 @@ def _place(points: np.ndarray, rot: np.ndarray, offset: np.ndarray, radius: floa
 
 
 def _run(backend: MujocoBackend, duration: float, field=None) -> None:  # noqa: ANN001
-    """Step for ``duration`` with an optional extra force field ``field(x, v) -> (N, 3)``.
-
-    The recipes' fields were tuned on vertices of one mass; with masses lumped by area
-    (:attr:`sim.bag.BagSpec.mass_lumping`) each vertex's force is scaled by its mass over
-    the mean, so every vertex is moved as it was (the same acceleration: a light rim
-    vertex is not squeezed 4x harder, and the damping terms stay stable on it).
-    """
+    """Step for ``duration`` with an optional extra force field ``field(x, v) -> (N, 3)``."""
     ctl = backend.ctl
-    sc = backend.scene
-    if field is not None and sc.mesh.spec.mass_lumping != "uniform":
-        scale = (sc.vertex_mass / sc.vertex_mass.mean())[:, None]
-        shaped = field
-
-        def field(x: np.ndarray, v: np.ndarray) -> np.ndarray:
-            return shaped(x, v) * scale
-
     ctl.field = field
     try:
         ctl.wait(duration)
@@ -66,8 +52,26 @@ def _run(backend: MujocoBackend, duration: float, field=None) -> None:  # noqa: 
         ctl.field = None
 
 
-def _press(height_end: float, duration: float, k: float = 0.5):  # noqa: ANN202
-    """A force field like a board lowered onto the bag to ``height_end`` over ``duration``."""
+def _damping_scale(backend: MujocoBackend) -> np.ndarray:
+    """``(N, 1)`` each vertex's mass over the mean: the recipes' damping is a rate per mass.
+
+    The fields push with forces (N) as they were designed; their damping terms, tuned on
+    vertices of one mass (34 mg), are scaled by this so that they brake every vertex at
+    the same rate. Unscaled, they were explicitly unstable on the lightest vertices once
+    masses were lumped by area (8.7 mg: the tier-3 lift's 0.02 N s/m at a 10 ms step is
+    c dt / m = 23). All ones with ``mass_lumping="uniform"`` (the fields as they were).
+    """
+    sc = backend.scene
+    if sc.mesh.spec.mass_lumping == "uniform":
+        return np.ones((sc.mesh.nvert, 1))
+    return (sc.vertex_mass / sc.vertex_mass.mean())[:, None]
+
+
+def _press(height_end: float, duration: float, rate: np.ndarray, k: float = 0.5):  # noqa: ANN202
+    """A force field like a board lowered onto the bag to ``height_end`` over ``duration``.
+
+    ``rate``: :func:`_damping_scale`.
+    """
     state = {"t": 0.0, "z0": None}
 
     def field(x: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -77,7 +81,7 @@ def _press(height_end: float, duration: float, k: float = 0.5):  # noqa: ANN202
         h = max(height_end, state["z0"] * (1 - state["t"] / duration))
         f = np.zeros_like(x)
         up = x[:, 2] > h
-        f[up, 2] = -(x[up, 2] - h) * k - 0.002 * v[up, 2]
+        f[up, 2] = -(x[up, 2] - h) * k - 0.002 * rate[up, 0] * v[up, 2]
         return f
 
     return field
@@ -101,6 +105,7 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
     yaw = float(rng.uniform(-math.pi, math.pi))
     offset = rng.uniform(-0.04, 0.04, size=2)
     rest = mesh.points
+    rate = _damping_scale(backend)
     if tier == 1:
         sc.set_positions(_place(rest, _rz(yaw), offset, r))
         depth_axis = _rz(yaw)[:, 1]  # rest y: front (-) to back (+)
@@ -116,7 +121,7 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
             c = x[upper].mean(axis=0)
             along = (x[upper] - c) @ depth_axis
             pull = (-squeeze * along)[:, None] * depth_axis[None, :]
-            f[upper] = 0.02 * weight * pull - 0.0005 * v[upper]
+            f[upper] = 0.02 * weight * pull - 0.0005 * rate[upper] * v[upper]
             return f
 
         _run(backend, 0.8, field)
@@ -124,7 +129,7 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
         return
     face = math.pi / 2 if rng.random() < 0.5 else -math.pi / 2  # lie on the front or on the back
     sc.set_positions(_place(rest, _rz(yaw) @ _rz(math.pi / 2) @ _rx(face), offset, r))
-    _run(backend, 1.0, _press(0.012, 0.6))
+    _run(backend, 1.0, _press(0.012, 0.6, rate))
     if tier == 3:
         # Picked up by a random spot and dropped: the bag lands crumpled.
         x0 = sc.positions
@@ -139,7 +144,7 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
             s = min(1.0, t / 0.8)
             target = spot + (lift_to - spot) * (s * s * (3 - 2 * s))
             f = np.zeros_like(x)
-            f[patch] = 1.0 * (target - x[patch]) - 0.02 * v[patch]
+            f[patch] = 1.0 * (target - x[patch]) - 0.02 * rate[patch] * v[patch]
             return f
 
         _run(backend, 1.2, hold)
@@ -150,7 +155,7 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
         def gather(x: np.ndarray, v: np.ndarray) -> np.ndarray:
             f = np.zeros_like(x)
             c = x[:, :2].mean(axis=0)
-            f[:, :2] = -k * (x[:, :2] - c) - 0.0005 * v[:, :2]
+            f[:, :2] = -k * (x[:, :2] - c) - 0.0005 * rate * v[:, :2]
             return f
 
         _run(backend, 0.8 * strength, gather)
