@@ -42,21 +42,24 @@ def test_probe_reports_each_dilate_and_writes_json_and_image(tmp_path, capsys):
 
 
 def test_probe_inserts_where_the_tree_would_and_says_where_the_aims_lay(tmp_path, capsys):
-    # Tier-1 seed 9's first Rotate leaves the opening ready (docs/evaluation.md), so the
-    # probe inserts instead of dilating, as the tree does.
+    # Tier-1 seed 9's first Dilate leaves the opening ready (docs/evaluation.md, eleventh),
+    # so the probe inserts then instead of rotating again, as the tree does.
     argv = ["--seeds", "1", "--first-seed", "9", "--insert", "--out", str(tmp_path)]
     assert _load().main(argv) == 0
     out = capsys.readouterr().out
     assert "seed  9: A_CH" in out and "1 insertions (0 faulted or refused" in out
     (rec,) = json.loads((tmp_path / "dilate_probe.json").read_text())["seeds"]
-    assert rec["dilates"] == [] and "error" not in rec
+    (d,) = rec["dilates"]
+    assert not d["ready_before"] and d["ready_after"] and "error" not in rec
     ins = rec["insertion"]
     assert ins["status"] == "done" and ins["A_CH"] >= PAPER.thresholds.A2 and ins["objects"] == 2
     assert len(ins["inside_ring_cm"]) == 2 and all(abs(d) < 30 for d in ins["inside_ring_cm"])
     assert len(ins["handle_cover"]) == 2 and all(0.0 <= c <= 1.0 for c in ins["handle_cover"])
     assert len(ins["peak_push_n"]) == 2 and 0 <= ins["in_bag"] <= 2 and ins["bag_moved_cm"] >= 0
-    # The first object meets the film at the decision frame's aim, which is on the rim's loop.
-    assert ins["peak_push_n"][0] > 0 and ins["inside_ring_cm"][0] < ins["object_radius_cm"]
+    # The first aim clears the rim's loop by more than the object's radius, and still the
+    # object meets film: the handle that lies over the mouth there (95 % of its footprint).
+    assert ins["inside_ring_cm"][0] > ins["object_radius_cm"] and ins["handle_cover"][0] > 0.5
+    assert ins["peak_push_n"][0] > 0
     assert "image" not in ins and "after" not in ins
     assert (tmp_path / "dilate_probe.png").stat().st_size > 1000
 

@@ -11,7 +11,7 @@ from autobag_bt.backend import OutcomeStatus
 from autobag_bt.metrics import compute_metrics
 from autobag_bt.perception import SegClass, Segmentation
 from autobag_bt.primitives import Arm
-from sim.backend import pixel_of
+from sim.backend import MujocoBackend, pixel_of
 from sim.demo import demo_primitive, hold_handles, opening_axes, opening_pixel
 from sim.metrics import self_intersections
 from sim.skills import INSERT_RESIST, PULL_CLEARANCE
@@ -118,7 +118,30 @@ def test_second_pin_pull_reaches_film_beside_the_held_gripper(backend):
     assert np.linalg.norm(held.wrist[:2] - right.wrist[:2]) > PULL_CLEARANCE - 0.01
 
 
-def test_object_dropped_into_an_open_bag_stays_in_when_lifted(backend):
+@pytest.mark.parametrize(
+    "lumping",
+    [
+        "uniform",
+        pytest.param(
+            "area",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="known weakness (docs/sim.md): with the film's mass lumped by area the bottle "
+                "lowered into the held-open bag meets handle film fallen over the mouth (15.5 N) and "
+                "the bag is pushed away",
+            ),
+        ),
+    ],
+)
+def test_object_dropped_into_an_open_bag_stays_in_when_lifted(lumping):
+    backend = MujocoBackend(bag="train1", mass_lumping=lumping)
+    try:
+        _drop_into_the_open_bag_and_lift(backend)
+    finally:
+        backend.close()
+
+
+def _drop_into_the_open_bag_and_lift(backend):
     backend.reset(seed=0, tier=2)  # any settled start: the bag is then set to its open rest shape
     sc = backend.scene
     # Held open: the rest shape is the bag opened as wide as it goes.
