@@ -386,6 +386,7 @@ class MujocoBackend:
         """Open both grippers and move them home."""
         ctx = SkillContext(scene=self.scene, ctl=self.ctl, grippers=self.grippers, camera=self._camera)
         self.ctl.begin(None)
+        self.monitor.rebase()  # its own check schedule, as a primitive's (execute)
         try:
             for g in self.grippers.values():
                 g.open()

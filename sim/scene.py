@@ -440,11 +440,13 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
     n = mesh.nvert
     flexes, vert_body, rest = [], np.full(n, -1), np.zeros((n, 3))
     copy_body, copy_of = [], []
+    part_bodies = []
     for part in flex_parts(mesh):
         f = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, part.name)
         flexes.append(f)
         vadr = model.flex_vertadr[f]
         bodies = model.flex_vertbodyid[vadr : vadr + len(part.vertices)]
+        part_bodies.append((part, bodies))
         xyz = data.flexvert_xpos[vadr : vadr + len(part.vertices)]
         first = vert_body[part.vertices] < 0  # the body's flex comes first and owns shared vertices
         vert_body[part.vertices[first]] = bodies[first]
@@ -452,7 +454,7 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
         copy_body.extend(bodies[~first])
         copy_of.extend(part.vertices[~first])
     flex = flexes[0]
-    vertex_mass = _lump_masses(model, data, mesh)
+    vertex_mass = _lump_masses(model, data, mesh, part_bodies)
     vert_dof, vert_qpos = _slides(model, vert_body)
     copy_dof, copy_qpos = _slides(model, np.array(copy_body, dtype=int))
     edges = mesh.edges()
@@ -497,13 +499,21 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
     )
 
 
-def _lump_masses(model: mujoco.MjModel, data: mujoco.MjData, mesh: BagMesh) -> np.ndarray:
+def _lump_masses(
+    model: mujoco.MjModel, data: mujoco.MjData, mesh: BagMesh, part_bodies: list[tuple[FlexPart, np.ndarray]]
+) -> np.ndarray:
     """Give each flex vertex body its share of the film's mass; return each mesh vertex's mass.
 
     The flexcomp splits its mass evenly over its vertices. With ``mass_lumping="area"``
     each vertex body gets instead the mass of a third of each of its flex's triangles (a
     rim vertex in both flexes: the body's triangles to the body's vertex, the handles'
     to the copy), and the model's mass-derived constants are recomputed.
+
+    Args:
+        model: The compiled model.
+        data: Its data.
+        mesh: The bag shell.
+        part_bodies: Each flex part with its vertex bodies, in the flex's vertex order.
 
     Returns:
         ``(N,)`` mass of each mesh vertex, its copy's included.
@@ -512,10 +522,7 @@ def _lump_masses(model: mujoco.MjModel, data: mujoco.MjData, mesh: BagMesh) -> n
     spec = mesh.spec
     out = np.zeros(mesh.nvert)
     total = mesh.lumped_areas().sum()
-    for part in flex_parts(mesh):
-        f = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, part.name)
-        vadr = model.flex_vertadr[f]
-        bodies = model.flex_vertbodyid[vadr : vadr + len(part.vertices)]
+    for part, bodies in part_bodies:
         if spec.mass_lumping == "area":
             model.body_mass[bodies] = spec.mass * mesh.lumped_areas(part.elements)[part.vertices] / total
         out[part.vertices] += model.body_mass[bodies]

@@ -56,3 +56,26 @@ def test_a_reset_after_a_blow_up_makes_the_same_state(backend):
     backend.reset(seed=1, tier=1)
     assert backend.tier_report["attempts"] == attempts
     assert np.array_equal(backend.positions(), clean)
+
+
+def test_home_checks_on_its_own_schedule(backend, monkeypatch):
+    # Going home is motion like a primitive's: its fault checks restart from its first step,
+    # not from wherever the primitive before it left the step counter.
+    backend.reset(seed=1, tier=1)
+    events = []
+    rebase, check = backend.monitor.rebase, backend.monitor.check
+
+    def spy_rebase():
+        events.append("rebase")
+        rebase()
+
+    def spy_check(force=False):
+        events.append("check")
+        check(force)
+
+    monkeypatch.setattr(backend.monitor, "rebase", spy_rebase)
+    monkeypatch.setattr(backend.monitor, "check", spy_check)
+    backend.monitor._count = 7  # part-way through a primitive's schedule
+    backend.home()
+    assert events[0] == "rebase"
+    assert "check" in events
