@@ -67,6 +67,30 @@ def _damping_scale(backend: MujocoBackend) -> np.ndarray:
     return (sc.vertex_mass / sc.vertex_mass.mean())[:, None]
 
 
+def _per_mass(backend: MujocoBackend) -> np.ndarray:
+    """``(N, 1)`` each vertex's mass over the mean: a field times this moves every vertex alike.
+
+    Tier 3's hands (the press before it, the lift by a spot, the gather) are fields of
+    accelerations: every vertex, light rim or heavy wall, is moved as every vertex was
+    when all had one mass (34 mg). Pushed with the same forces instead, the 8.7 mg rim
+    and handle vertices were driven 4x harder and the crumpled bag sprang back upright
+    or sideways: train1's seeds 0-9 found a tier-3 state for 3 of 10 (this: 6 of 10).
+    Tier 1's squeeze and tier 2's press keep their forces (scaled, tier 1's rings at reset
+    shrank from 0.62-0.64 to 0.31-0.37 and Stage 2 opened 1 of 7). All ones with
+    ``mass_lumping="uniform"``.
+    """
+    return _damping_scale(backend)
+
+
+def _scaled(field, scale: np.ndarray):  # noqa: ANN001, ANN202
+    """``field`` with every vertex's force multiplied by ``scale`` (``(N, 1)``)."""
+
+    def scaled(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return field(x, v) * scale
+
+    return scaled
+
+
 def _press(height_end: float, duration: float, rate: np.ndarray, k: float = 0.5):  # noqa: ANN202
     """A force field like a board lowered onto the bag to ``height_end`` over ``duration``.
 
@@ -129,7 +153,13 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
         return
     face = math.pi / 2 if rng.random() < 0.5 else -math.pi / 2  # lie on the front or on the back
     sc.set_positions(_place(rest, _rz(yaw) @ _rz(math.pi / 2) @ _rx(face), offset, r))
-    _run(backend, 1.0, _press(0.012, 0.6, rate))
+    if tier == 2:
+        _run(backend, 1.0, _press(0.012, 0.6, rate))
+    else:
+        # Tier 3's fields move every vertex at the same acceleration (see _per_mass).
+        accel = _per_mass(backend)
+        rate = np.ones_like(accel)
+        _run(backend, 1.0, _scaled(_press(0.012, 0.6, rate), accel))
     if tier == 3:
         # Picked up by a random spot and dropped: the bag lands crumpled.
         x0 = sc.positions
@@ -147,7 +177,7 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
             f[patch] = 1.0 * (target - x[patch]) - 0.02 * rate[patch] * v[patch]
             return f
 
-        _run(backend, 1.2, hold)
+        _run(backend, 1.2, _scaled(hold, accel))
         # Pushed together from its outline towards its centre: compressed, as the
         # paper's example of a tier-3 state.
         k = 0.003 * strength * float(rng.uniform(0.8, 1.2))  # ~0.6 mN a vertex at 20 cm, like tier 1's squeeze
@@ -158,5 +188,5 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
             f[:, :2] = -k * (x[:, :2] - c) - 0.0005 * rate * v[:, :2]
             return f
 
-        _run(backend, 0.8 * strength, gather)
+        _run(backend, 0.8 * strength, _scaled(gather, accel))
     _run(backend, 0.8)

@@ -24,17 +24,15 @@ def _angle(a, b):
     return float(np.degrees(np.arccos(np.clip(np.dot(a, b), -1.0, 1.0))))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known weakness (docs/sim.md): at rest, one Shake expanded none of train1's tier-3 "
-    "states 1, 2, 4, 6, 7, 8, 9 with the bag still held (2 slipped, 2 faulted, 2 missed, 1 no tier-3 state)",
-)
 def test_shake_expands_a_compressed_bag(backend):
-    backend.reset(seed=1, tier=3)  # crumpled: picked up by a random spot and dropped
+    # One swing of train1's tier-3 states at rest (seeds 0, 1, 2, 3, 5, 8) grew the bag's
+    # visible area on all six, by 0.4-71 %, seed 2's by 25 % (docs/sim.md). Until tier 3's
+    # recipe moved every vertex at one acceleration this was a strict expected failure.
+    backend.reset(seed=2, tier=3)  # crumpled: picked up by a random spot and dropped
     before = backend.bag_state()["bag_area_px"]
     out = run(backend, demo_primitive(backend, "Shake", repetitions=1))
     assert out.status is OutcomeStatus.DONE, out.message
-    assert backend.bag_state()["bag_area_px"] > before
+    assert backend.bag_state()["bag_area_px"] > 1.1 * before
 
 
 def test_flip_turns_the_opening_on_some_seeds(backend):
