@@ -6,8 +6,9 @@ The paper starts each trial by "compressing and then adjusting" the bag into a t
   and squeezing its rim's front and back together, then letting go.
 * Tier 2: expanded, slightly wrinkled, lying sideways. Made by laying the bag on its front
   or back, pressing it flat and letting go.
-* Tier 3: compressed, handles possibly hidden. Made from a lying bag pushed together
-  from its outline towards its centre by a smooth random force field.
+* Tier 3: compressed, handles possibly hidden. Made from a lying bag pressed flat, picked
+  up by a random spot and dropped, then pushed together from its outline towards its
+  centre by a smooth random force field.
 
 Pose (yaw, offset), which face it lies on and the random fields all come from the seed,
 so a seed fixes the trial. Each recipe runs ~2-3 s of simulated time with self-collision.
@@ -55,10 +56,11 @@ def _run(backend: MujocoBackend, duration: float, field=None) -> None:  # noqa: 
 def _damping_scale(backend: MujocoBackend) -> np.ndarray:
     """``(N, 1)`` each vertex's mass over the mean: the recipes' damping is a rate per mass.
 
-    The fields push with forces (N) as they were designed; their damping terms, tuned on
-    vertices of one mass (34 mg), are scaled by this so that they brake every vertex at
-    the same rate. Unscaled, they were explicitly unstable on the lightest vertices once
-    masses were lumped by area (8.7 mg: the tier-3 lift's 0.02 N s/m at a 10 ms step is
+    Tier 1's and tier 2's fields push with forces (N) as they were designed; their damping
+    terms, tuned on vertices of one mass (34 mg), are scaled by this so that they brake
+    every vertex at the same rate (tier 3 scales its whole fields: :func:`_per_mass`).
+    Unscaled, they were explicitly unstable on the lightest vertices once masses were
+    lumped by area (8.7 mg: the tier-3 lift's 0.02 N s/m at a 10 ms step is
     c dt / m = 23). All ones with ``mass_lumping="uniform"`` (the fields as they were).
     """
     sc = backend.scene
@@ -94,7 +96,10 @@ def _scaled(field, scale: np.ndarray):  # noqa: ANN001, ANN202
 def _press(height_end: float, duration: float, rate: np.ndarray, k: float = 0.5):  # noqa: ANN202
     """A force field like a board lowered onto the bag to ``height_end`` over ``duration``.
 
-    ``rate``: :func:`_damping_scale`.
+    ``rate``: each vertex's damping scale, ``(N, 1)`` (:func:`_damping_scale`, or ones
+    where the whole field is scaled). The board's clock counts 5 ms a call while the
+    scene steps 10 ms, so it comes down at half the rate ``duration`` names: in the
+    recipes' 1 s run it reaches a sixth of the film's starting top height, not ``height_end``.
     """
     state = {"t": 0.0, "z0": None}
 
@@ -160,7 +165,6 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
         accel = _per_mass(backend)
         rate = np.ones_like(accel)
         _run(backend, 1.0, _scaled(_press(0.012, 0.6, rate), accel))
-    if tier == 3:
         # Picked up by a random spot and dropped: the bag lands crumpled.
         x0 = sc.positions
         spot = x0[int(rng.integers(len(x0)))]

@@ -59,23 +59,23 @@ def test_a_reset_after_a_blow_up_makes_the_same_state(backend):
 
 
 def test_home_checks_on_its_own_schedule(backend, monkeypatch):
-    # Going home is motion like a primitive's: its fault checks restart from its first step,
-    # not from wherever the primitive before it left the step counter.
+    # Going home is motion like a primitive's: its first full check comes `every` steps
+    # after it starts, not wherever the primitive before it left the step counter.
     backend.reset(seed=1, tier=1)
-    events = []
-    rebase, check = backend.monitor.rebase, backend.monitor.check
-
-    def spy_rebase():
-        events.append("rebase")
-        rebase()
+    calls = {"check": 0, "first_full": None}
+    check, strain = backend.monitor.check, backend.monitor.strain
 
     def spy_check(force=False):
-        events.append("check")
+        calls["check"] += 1
         check(force)
 
-    monkeypatch.setattr(backend.monitor, "rebase", spy_rebase)
+    def spy_strain():
+        if calls["first_full"] is None:
+            calls["first_full"] = calls["check"]
+        return strain()
+
     monkeypatch.setattr(backend.monitor, "check", spy_check)
+    monkeypatch.setattr(backend.monitor, "strain", spy_strain)
     backend.monitor._count = 7  # part-way through a primitive's schedule
     backend.home()
-    assert events[0] == "rebase"
-    assert "check" in events
+    assert calls["first_full"] == backend.monitor.limits.every  # 3 without the rebase
