@@ -261,6 +261,7 @@ class MujocoBackend:
                 # Classified at rest: a squeezed bag let go moves on for seconds, and the
                 # controller's first picture must show the state whose tier was checked.
                 self.ctl.settle(RESET_REST_MAX)
+                self.monitor.check(force=True)
             except PhysicsError as e:  # this adjustment blew up: try the next one
                 last_error = e
                 continue
@@ -391,6 +392,7 @@ class MujocoBackend:
             for g in self.grippers.values():
                 g.open()
             ctx.home()
+            self.monitor.check(force=True)
         except (PlanningError, PhysicsError, CancelledError) as e:
             self._teleport_home()
             return Outcome(OutcomeStatus.DONE, f"homed directly after: {e}", holding=self._holding())
@@ -559,6 +561,9 @@ class MujocoBackend:
         """Let the bag come to rest before the next picture (grippers that hold keep holding)."""
         self._set_phase("settle")
         ctx.data["settle_s"] = round(self.ctl.settle(REST_MAX), 2)
+        # The schedule checks every few steps; the last ones since its check are checked
+        # here, or a blow-up there (MuJoCo then resets the state) would pass unseen.
+        self.monitor.check(force=True)
 
     def _teleport_home(self) -> None:
         for g in self.grippers.values():

@@ -4,7 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from autobag_bt.backend import CancelToken, OutcomeStatus
 from sim.bag import get_bag
+from sim.demo import demo_primitive
 from sim.monitor import MonitorLimits, PhysicsError, PhysicsMonitor
 from sim.scene import build_scene
 
@@ -79,3 +81,21 @@ def test_home_checks_on_its_own_schedule(backend, monkeypatch):
     backend.monitor._count = 7  # part-way through a primitive's schedule
     backend.home()
     assert calls["first_full"] == backend.monitor.limits.every  # 3 without the rebase
+
+
+def test_a_blow_up_in_the_last_steps_is_a_fault(backend, monkeypatch):
+    # The schedule checks every 10 steps; a bad acceleration (MuJoCo resets the state) in
+    # the steps after its last check must still make the primitive a FAULT, state restored.
+    backend.reset(seed=1, tier=1)
+    before = backend.positions()
+    settle = backend.ctl.settle
+
+    def settle_then_blow_up(*args, **kwargs):
+        waited = settle(*args, **kwargs)
+        backend.scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number += 1
+        return waited
+
+    monkeypatch.setattr(backend.ctl, "settle", settle_then_blow_up)
+    out = backend.execute(demo_primitive(backend, "Rotate"), CancelToken())
+    assert out.status is OutcomeStatus.FAULT, out.message
+    assert np.array_equal(backend.positions(), before)
