@@ -53,35 +53,28 @@ def _run(backend: MujocoBackend, duration: float, field=None) -> None:  # noqa: 
         ctl.field = None
 
 
-def _damping_scale(backend: MujocoBackend) -> np.ndarray:
-    """``(N, 1)`` each vertex's mass over the mean: the recipes' damping is a rate per mass.
+def _mass_ratio(backend: MujocoBackend) -> np.ndarray:
+    """``(N, 1)`` each vertex's mass over the mean; all ones with ``mass_lumping="uniform"``.
 
-    Tier 1's and tier 2's fields push with forces (N) as they were designed; their damping
-    terms, tuned on vertices of one mass (34 mg), are scaled by this so that they brake
-    every vertex at the same rate (tier 3 scales its whole fields: :func:`_per_mass`).
-    Unscaled, they were explicitly unstable on the lightest vertices once masses were
-    lumped by area (8.7 mg: the tier-3 lift's 0.02 N s/m at a 10 ms step is
-    c dt / m = 23). All ones with ``mass_lumping="uniform"`` (the fields as they were).
+    The recipes' fields were tuned on vertices of one mass (34 mg). Tier 1's squeeze and
+    tier 2's press push with the forces they were designed with, and only their damping
+    terms are multiplied by this, so that they brake every vertex at the same rate
+    (unscaled they were explicitly unstable on the lightest vertices once masses were
+    lumped by area: 8.7 mg, where the tier-3 lift's 0.02 N s/m at a 10 ms step is
+    c dt / m = 23). Scaled whole, tier 1's rings at reset shrank from 0.62-0.64 to
+    0.31-0.37 and Stage 2 opened 1 of 7.
+
+    Tier 3's hands (the press before it, the lift by a spot, the gather) are multiplied
+    whole by this (:func:`_scaled`): fields of accelerations, every vertex, light rim or
+    heavy wall, moved as every vertex was at one mass. Pushed with the same forces
+    instead, the rim and handle vertices were driven 4x harder and the crumpled bag
+    sprang back upright or sideways: train1's seeds 0-9 found a tier-3 state for 3 of
+    10 (this: 6 of 10).
     """
     sc = backend.scene
     if sc.mesh.spec.mass_lumping == "uniform":
         return np.ones((sc.mesh.nvert, 1))
     return (sc.vertex_mass / sc.vertex_mass.mean())[:, None]
-
-
-def _per_mass(backend: MujocoBackend) -> np.ndarray:
-    """``(N, 1)`` each vertex's mass over the mean: a field times this moves every vertex alike.
-
-    Tier 3's hands (the press before it, the lift by a spot, the gather) are fields of
-    accelerations: every vertex, light rim or heavy wall, is moved as every vertex was
-    when all had one mass (34 mg). Pushed with the same forces instead, the 8.7 mg rim
-    and handle vertices were driven 4x harder and the crumpled bag sprang back upright
-    or sideways: train1's seeds 0-9 found a tier-3 state for 3 of 10 (this: 6 of 10).
-    Tier 1's squeeze and tier 2's press keep their forces (scaled, tier 1's rings at reset
-    shrank from 0.62-0.64 to 0.31-0.37 and Stage 2 opened 1 of 7). All ones with
-    ``mass_lumping="uniform"``.
-    """
-    return _damping_scale(backend)
 
 
 def _scaled(field, scale: np.ndarray):  # noqa: ANN001, ANN202
@@ -96,7 +89,7 @@ def _scaled(field, scale: np.ndarray):  # noqa: ANN001, ANN202
 def _press(height_end: float, duration: float, rate: np.ndarray, k: float = 0.5):  # noqa: ANN202
     """A force field like a board lowered onto the bag to ``height_end`` over ``duration``.
 
-    ``rate``: each vertex's damping scale, ``(N, 1)`` (:func:`_damping_scale`, or ones
+    ``rate``: each vertex's damping scale, ``(N, 1)`` (:func:`_mass_ratio`, or ones
     where the whole field is scaled). The board's clock counts 5 ms a call while the
     scene steps 10 ms, so it comes down at half the rate ``duration`` names: in the
     recipes' 1 s run it reaches a sixth of the film's starting top height, not ``height_end``.
@@ -134,7 +127,7 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
     yaw = float(rng.uniform(-math.pi, math.pi))
     offset = rng.uniform(-0.04, 0.04, size=2)
     rest = mesh.points
-    rate = _damping_scale(backend)
+    rate = _mass_ratio(backend)
     if tier == 1:
         sc.set_positions(_place(rest, _rz(yaw), offset, r))
         depth_axis = _rz(yaw)[:, 1]  # rest y: front (-) to back (+)
@@ -161,9 +154,8 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
     if tier == 2:
         _run(backend, 1.0, _press(0.012, 0.6, rate))
     else:
-        # Tier 3's fields move every vertex at the same acceleration (see _per_mass).
-        accel = _per_mass(backend)
-        rate = np.ones_like(accel)
+        # Tier 3's fields move every vertex at the same acceleration (see _mass_ratio).
+        accel, rate = rate, np.ones_like(rate)
         _run(backend, 1.0, _scaled(_press(0.012, 0.6, rate), accel))
         # Picked up by a random spot and dropped: the bag lands crumpled.
         x0 = sc.positions
