@@ -291,12 +291,29 @@ class InsertObjects(Primitive):
     Attributes:
         targets: One release point per object, inside the estimated opening.
         release_height: Height (m) of release above the table.
+        first_object: Index (into the known object poses) of the object ``targets[0]``
+            takes; ``targets[k]`` takes object ``first_object + k``. A tree that inserts
+            one object per action, each aimed from a fresh frame, sends ``first_object=k``
+            with one target.
+
+    Raises:
+        ValueError: If ``first_object`` is negative.
 
     """
 
     kind: ClassVar[str] = "InsertObjects"
     targets: tuple[Pixel, ...] = field(default_factory=tuple)
     release_height: float = PAPER.insert.release_height
+    first_object: int = 0
+
+    def __post_init__(self) -> None:
+        if self.first_object < 0:
+            raise ValueError(f"InsertObjects: first_object must be >= 0, got {self.first_object}")
+
+    @property
+    def objects(self) -> range:
+        """Indices of the objects this insertion takes, one per target."""
+        return range(self.first_object, self.first_object + len(self.targets))
 
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return list(self.targets)

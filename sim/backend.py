@@ -23,7 +23,7 @@ import numpy as np
 
 from autobag_bt.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
 from autobag_bt.camera import CameraModel
-from autobag_bt.primitives import Arm, Lift, Primitive
+from autobag_bt.primitives import Arm, InsertObjects, Lift, Primitive
 from autobag_bt.workspace import Workspace
 from sim import metrics
 from sim.air import AirModel, AirParams, FrictionParams, TableFriction
@@ -337,7 +337,7 @@ class MujocoBackend:
         """Run one primitive physically; never raises for failures of the motion or the physics."""
         if not self._reset_done:
             self.reset()
-        reason = self._workspace.check(primitive, self._camera)
+        reason = self._workspace.check(primitive, self._camera) or self._objects_check(primitive)
         if reason is not None:
             return Outcome(OutcomeStatus.REFUSED, reason)
         snapshot = self._snapshot()
@@ -382,6 +382,16 @@ class MujocoBackend:
         )
         self._set_phase("settle")
         return Outcome(status, message, data, self._holding())
+
+    def _objects_check(self, primitive: Primitive) -> str | None:
+        """Why an insertion names objects the scene does not have, or ``None``."""
+        if not isinstance(primitive, InsertObjects):
+            return None
+        n = len(self.scene.object_body)
+        if primitive.objects.stop > n:
+            taken = f"{primitive.objects.start}-{primitive.objects.stop - 1}"
+            return f"InsertObjects takes objects {taken} but the scene has {n} (indices 0-{n - 1})"
+        return None
 
     def home(self) -> Outcome:
         """Open both grippers and move them home."""

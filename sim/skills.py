@@ -675,12 +675,13 @@ class _ResistanceWatch:
 def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
     """Grasp each object at its known pose and lower it into the opening at its target point.
 
-    Each is let go with its bottom at ``release_height``, or earlier where the film pushes
-    back with more than :data:`INSERT_RESIST` (see there).
+    ``targets[k]`` takes object ``p.first_object + k`` (the backend refuses indices the
+    scene has no object for). Each is let go with its bottom at ``release_height``, or
+    earlier where the film pushes back with more than :data:`INSERT_RESIST` (see there).
     """
     sc = ctx.scene
     placed = []
-    for i, target in enumerate(p.targets[: len(sc.object_body)]):
+    for i, target in zip(p.objects, p.targets, strict=True):
         txy, _ = ctx.opening_xy(target)
         ob = sc.object_positions()[i]
         arm = ctx.arm_for(ob[:2])

@@ -154,6 +154,54 @@ def test_insert_targets_lie_inside_the_opening():
         assert (u - 128) ** 2 / 40**2 + (v - 128) ** 2 / 32**2 < 1
 
 
+def _insert_each(states, state, **kw):
+    """InsertNextObject under a Repeat of two, as trees/autobag.yaml has it, ticked to its end."""
+    leaf = A.InsertNextObjectAction(name="Insert next object")
+    root = py_trees.decorators.Repeat(name="Insert the objects", child=leaf, num_success=2)
+    backend = ScriptedBackend(states, state, **kw)
+    ctx = make_context(backend)
+    py_trees.trees.setup(root, context=ctx)
+    for _ in range(10):
+        root.tick_once()
+        if root.status in (Status.SUCCESS, Status.FAILURE):
+            break
+    return root, leaf, backend
+
+
+def test_insert_next_object_aims_each_object_from_the_frame_before_it():
+    # The first object pushes the bag 40 px to the right; the second follows the opening.
+    states = {"ready": S.open_bag(rim_axes=(40, 32)).labels, "pushed": S.open_bag((168, 128), (40, 32)).labels}
+    root, leaf, backend = _insert_each(states, "ready", transitions={"InsertObjects": "pushed"})
+    assert root.status == Status.SUCCESS
+    first, second = backend.executed
+    assert (first.first_object, second.first_object) == (0, 1)
+    assert len(first.targets) == len(second.targets) == 1
+    (u0, v0), (u1, v1) = first.targets[0], second.targets[0]
+    # Each is its region of the hull it was cut from: the left slab of the first frame,
+    # the right slab of the pushed opening (aimed from the first frame it would lie at u1 - 40).
+    assert u0 < 128 and 168 < u1 < 168 + 40 and abs(v0 - 128) < 2 and abs(v1 - 128) < 2
+    assert leaf.inserted == 2
+
+
+def test_insert_next_object_that_fails_does_not_move_on():
+    root, leaf, backend = _insert_each(
+        bag_states(), "ready", outcomes={"InsertObjects": [OutcomeStatus.DONE, OutcomeStatus.FAULT]}
+    )
+    assert root.status == Status.FAILURE
+    assert [p.first_object for p in backend.executed] == [0, 1]
+    assert leaf.inserted == 1  # object 1 is still to go in
+
+
+def test_insert_next_object_with_every_object_in_sends_nothing():
+    leaf = A.InsertNextObjectAction()
+    leaf.setup_ports(port_remappings={"count": py_trees.ports.CONST_PREFIX + "1"})
+    leaf, backend = run_leaf(leaf, "ready")
+    assert [p.first_object for p in backend.executed] == [0] and leaf.status == Status.SUCCESS
+    py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+    assert len(backend.executed) == 1 and leaf.status == Status.SUCCESS
+    assert "all 1 objects inserted" in leaf.feedback_message
+
+
 def test_no_bag_means_no_primitive_and_failure():
     states = {"empty": S.blank()}
     leaf, backend = run_leaf(A.FlipAction(), "empty", states)

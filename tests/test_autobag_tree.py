@@ -11,7 +11,7 @@ from tests.doubles import ScriptedBackend, bag_states, make_context
 
 TREE = Path(__file__).resolve().parents[1] / "trees" / "autobag.yaml"
 LIFT = ["PinPull", "PinPull", "Lift"]
-FINISH = ["InsertObjects", *LIFT]
+FINISH = ["InsertObjects", "InsertObjects", *LIFT]  # one object per action
 
 
 def run(initial, transitions, max_ticks=500, threaded=False, **kw):
@@ -116,8 +116,8 @@ def test_the_fifteenth_action_may_still_open_the_bag():
     }
     tree, backend, ctx = run("flat", transitions)
     kinds = backend.kinds()
-    assert kinds[:-4] == ["Compress", "Flip", "Shake"] * 4 + ["Compress", "Flip", "Rotate"]
-    assert kinds[-4:] == FINISH
+    assert kinds[: -len(FINISH)] == ["Compress", "Flip", "Shake"] * 4 + ["Compress", "Flip", "Rotate"]
+    assert kinds[-len(FINISH) :] == FINISH
     assert "budget_exhausted" not in ctx.flags and "gave_up" not in ctx.flags
 
 

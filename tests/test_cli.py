@@ -29,9 +29,10 @@ def test_validate_bad_file_exits_2_with_file_and_line(tmp_path, capsys):
 def test_dot_shows_every_primitive_and_both_decorators(capsys):
     assert main(["dot", TREE]) == 0
     dot = capsys.readouterr().out
-    for kind in ("Shake", "Compress", "Flip", "Rotate", "Dilate", "PinPull", "InsertObjects", "Lift"):
+    # Leaf types: one per primitive; insertion is one object per action (InsertObjects).
+    for kind in ("Shake", "Compress", "Flip", "Rotate", "Dilate", "PinPull", "InsertNextObject", "Lift"):
         assert f"({kind})" in dot or f"label={kind}," in dot, kind
-    assert "(ActionBudget)" in dot and "(RecentreGuard)" in dot
+    assert "(ActionBudget)" in dot and "(RecentreGuard)" in dot and "(Repeat)" in dot
 
 
 @pytest.mark.parametrize("suffix", [".dot", ".svg", ".png"])
@@ -102,7 +103,7 @@ def test_run_writes_result_json(tmp_path, scripted_backend):
     )
     assert rc == 0
     result = json.loads((out / "result.json").read_text())
-    assert result["status"] == "success" and result["seed"] == 7 and result["actions"] == 6
+    assert result["status"] == "success" and result["seed"] == 7 and result["actions"] == 7
     # the backend has ground truth, so the paper's measures are judged
     assert result["open_bag"] is True and result["placed"] == 2 and result["contained"] == 1
     assert result["success_n1"] and not result["success_n2"] and result["failure_mode"] == "D"

@@ -46,7 +46,7 @@ def test_full_success_on_the_tree():
     v = judged_run(TruthBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"}))
     assert v.open_bag and v.placed == 2 and v.contained == 2
     assert v.success_n1 and v.success_n2 and v.failure_mode is None
-    assert v.actions == 6  # Rotate, Dilate, Insert, 2 Pin-Pull, Lift
+    assert v.actions == 7  # Rotate, Dilate, Insert (one per object), 2 Pin-Pull, Lift
 
 
 def test_one_bottle_falls_out():

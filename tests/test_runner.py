@@ -25,7 +25,7 @@ def test_run_writes_result_log_and_step_images(tmp_path):
     assert result.status == "success"
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["status"] == "success" and data["seed"] == 3
-    assert data["actions"] == 6 == len(backend.executed)
+    assert data["actions"] == 7 == len(backend.executed)  # two insertions
     lines = [json.loads(x) for x in (tmp_path / "log.jsonl").read_text().splitlines()]
     actions = [x for x in lines if x["event"] == "action"]
     assert [a["primitive"]["kind"] for a in actions] == backend.kinds()
@@ -34,17 +34,17 @@ def test_run_writes_result_log_and_step_images(tmp_path):
     assert any(x["event"] == "tick" for x in lines) and lines[-1]["event"] == "end"
     steps = tmp_path / "steps"
     assert (steps / "initial.png").exists() and (steps / "initial_labels.png").exists()
-    assert len([p for p in steps.glob("0*.png") if not p.stem.endswith("_labels")]) == 6
+    assert len([p for p in steps.glob("0*.png") if not p.stem.endswith("_labels")]) == 7
     import cv2 as _cv2
 
-    labels = _cv2.imread(str(steps / "005_Lift_labels.png"), _cv2.IMREAD_UNCHANGED)
+    labels = _cv2.imread(str(steps / "006_Lift_labels.png"), _cv2.IMREAD_UNCHANGED)
     assert labels.dtype.name == "uint8" and set(np.unique(labels)) <= {0, 1, 2, 3}
     assert (tmp_path / "tree.dot").read_text().startswith("digraph")
     import cv2
 
     video = cv2.VideoCapture(str(tmp_path / "trial.mp4"))
     hold = round(VIDEO_FPS * STEP_HOLD_S)
-    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 7 * hold  # initial state + one per action, each held
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 8 * hold  # initial state + one per action, each held
 
 
 class FilmingBackend(ScriptedBackend):
@@ -76,11 +76,11 @@ def test_motion_frames_of_a_motion_source_go_into_the_video_between_decision_fra
     ctx.skills.close()
     actions = [json.loads(x) for x in (tmp_path / "log.jsonl").read_text().splitlines()]
     actions = [a for a in actions if a["event"] == "action"]
-    assert [a["motion_frames"] for a in actions] == [3] * 6
+    assert [a["motion_frames"] for a in actions] == [3] * 7
     assert backend.pending == []  # drained
     video = cv2.VideoCapture(str(tmp_path / "trial.mp4"))
     hold = round(VIDEO_FPS * STEP_HOLD_S)
-    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 7 * hold + 6 * 3
+    assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 8 * hold + 7 * 3
     for _ in range(hold):  # the initial decision frame
         video.read()
     ok, frame = video.read()  # the first motion frame: film on the left, under the caption bar

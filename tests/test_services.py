@@ -6,7 +6,7 @@ import pytest
 from autobag_bt.backend import CancelToken, Outcome, OutcomeStatus, UnknownBackendError, load_backend
 from autobag_bt.camera import CameraModel
 from autobag_bt.perception import OraclePerception, PerceptionService, load_model
-from autobag_bt.primitives import ALL_PRIMITIVES, Arm, Dilate, Fold, Lift, PinPull, Recenter, Shake
+from autobag_bt.primitives import ALL_PRIMITIVES, Arm, Dilate, Fold, InsertObjects, Lift, PinPull, Recenter, Shake
 from autobag_bt.skills import SkillRunner
 from autobag_bt.workspace import Workspace
 from tests.doubles import ScriptedBackend, bag_states, make_context
@@ -159,6 +159,14 @@ def test_every_primitive_serialises_with_its_kind():
         "frequency": 0.4,
         "lift_height": 0.45,
     }
+
+
+def test_insertion_names_its_objects_and_refuses_a_negative_first():
+    p = InsertObjects(targets=((1.0, 2.0),), first_object=1)
+    assert list(p.objects) == [1] and p.to_dict()["first_object"] == 1
+    assert list(InsertObjects(targets=((1.0, 2.0), (3.0, 4.0))).objects) == [0, 1]
+    with pytest.raises(ValueError, match="first_object must be >= 0"):
+        InsertObjects(targets=((1.0, 2.0),), first_object=-1)
 
 
 def test_a_new_primitive_waits_for_a_cancelled_one_to_wind_down():

@@ -149,9 +149,15 @@ tree:
                                         min_hull_area: $A2
                                         max_elongation: $E2
                                       - {type: Dilate, name: Dilate}
-            - type: InsertObjects
-              name: Insert objects
-              count: $objects
+            # One object per action, each aimed from a fresh frame: an object going in
+            # can push the bag, and the next one must follow the opening.
+            - type: Repeat
+              name: Insert the objects
+              num_success: $objects
+              child:
+                type: InsertNextObject
+                name: Insert next object
+                count: $objects
         # Budget spent (failure mode A) or insertion failed: the formal lift still happens.
         - type: GiveUp
           name: Go to lift

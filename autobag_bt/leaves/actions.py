@@ -8,7 +8,9 @@ primitive. The ``grasp`` parameter switches to the data-collection sampling rule
 from __future__ import annotations
 
 import math
-from typing import ClassVar
+from typing import Any, ClassVar
+
+from py_trees.common import Status
 
 from autobag_bt import grasping
 from autobag_bt.leaves.base import PrimitiveAction
@@ -255,6 +257,53 @@ class InsertObjectsAction(PrimitiveAction):
     def make_primitive(self) -> Primitive:  # noqa: D102
         targets = grasping.insertion_targets(self.ctx.metrics(), self.get_input("count"))
         return InsertObjects(targets=tuple(targets), release_height=self.get_input("release_height"))
+
+
+@register_node(NodeKind.ACTION, name="InsertNextObject")
+class InsertNextObjectAction(PrimitiveAction):
+    """Insert the next object, aimed from the current frame; under a Repeat, one object per action.
+
+    The closed-loop form of InsertObjects: the regions are the same (the rim hull cut into
+    ``count`` slabs along its major axis), but each object's is cut from the frame seen
+    just before it goes in, so it follows the opening when an earlier object has pushed
+    the bag (in the sim a first bottle moved standing tier-1 bags 4-33 cm, and a second
+    aimed from the first frame met the rim). Object ``k`` (its ``k``-th known pose, ``k``
+    the objects this leaf has inserted since ``setup``) goes to region ``k``; a primitive
+    that does not end done leaves ``k`` as it was. With all ``count`` inserted there is
+    nothing to do.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "count": ParamInfo(
+            int, default_value=P.protocol.objects, minimum=1, maximum=4, description="Objects sharing the opening."
+        ),
+        "release_height": _height(P.insert.release_height, "Release height."),
+    }
+
+    def __init__(self, name: str = "", **kwargs: Any) -> None:
+        super().__init__(name=name, **kwargs)
+        self.inserted = 0
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the context; no object inserted yet."""
+        super().setup(**kwargs)
+        self.inserted = 0
+
+    def satisfied(self) -> str | None:  # noqa: D102
+        count = self.get_input("count")
+        return f"all {count} objects inserted" if self.inserted >= count else None
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        k = self.inserted
+        target = grasping.insertion_targets(self.ctx.metrics(), self.get_input("count"))[k]
+        return InsertObjects(targets=(target,), release_height=self.get_input("release_height"), first_object=k)
+
+    def update(self) -> Status:
+        """Poll the primitive; a done one moves on to the next object."""
+        status = super().update()
+        if status == Status.SUCCESS and self.handle is not None:
+            self.inserted += 1
+        return status
 
 
 @register_node(NodeKind.ACTION, name="Lift")

@@ -7,7 +7,7 @@ import pytest
 
 from autobag_bt.backend import Backend, CancelToken, OutcomeStatus, load_backend
 from autobag_bt.perception import SegClass
-from autobag_bt.primitives import Dilate, Recenter, Shake
+from autobag_bt.primitives import Dilate, InsertObjects, Recenter, Shake
 from sim.bag import get_bag
 from sim.control import REST_HOLD
 from sim.demo import bag_centre, demo_primitive
@@ -53,6 +53,15 @@ def test_refuses_outside_the_workspace(backend):
     backend.reset(seed=0, tier=2)
     out = run(backend, Recenter(point=(-40.0, 60.0)))
     assert out.status is OutcomeStatus.REFUSED and "outside the workspace" in out.message
+
+
+def test_refuses_an_object_the_scene_does_not_have(backend):
+    backend.reset(seed=0, tier=2)
+    before = backend.scene.object_positions().copy()
+    centre = backend.camera.table_to_pixel(np.array([0.0, 0.0]))
+    out = run(backend, InsertObjects(targets=(tuple(centre),), first_object=2))
+    assert out.status is OutcomeStatus.REFUSED and "takes objects 2-2 but the scene has 2" in out.message
+    assert np.array_equal(backend.scene.object_positions(), before)
 
 
 def test_grasp_over_bare_table_misses(backend):

@@ -184,12 +184,18 @@ def test_object_pushed_into_film_that_will_not_give_is_let_go_there(backend):
     # A tier-1 bag whose top is crumpled shut: a bottle driven on to the release height
     # stretched the film to 24 N and the walls, buckling, threw the bag (10 m/s; seed 1
     # before states were let come to rest; at rest seed 4 is such a bag, 15.3 N).
+    # The second object alone (first_object=1), as the tree's per-object insertion sends it.
     backend.reset(seed=4, tier=1)
     c, _, _ = opening_axes(backend)
     p = demo_primitive(backend, "InsertObjects")
-    p = type(p)(targets=(opening_pixel(backend, c),))
+    p = type(p)(targets=(opening_pixel(backend, c),), first_object=1)
+    before = backend.scene.object_positions().copy()
     out = run(backend, p)
     assert out.status is OutcomeStatus.DONE, out.message
+    assert out.data["released"] == [1]
+    after = backend.scene.object_positions()
+    assert np.allclose(after[0], before[0], atol=1e-3)  # the first object stayed at its known pose
+    assert np.linalg.norm(after[1][:2] - before[1][:2]) > 0.1
     assert out.data["peak_resistance_n"][0] >= INSERT_RESIST
     assert out.data["release_bottom_m"][0] > p.release_height + 0.01, out.data["release_bottom_m"]
 
