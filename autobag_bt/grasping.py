@@ -478,8 +478,9 @@ def first_reachable(
 
     Pin-Pull's pin is the bag's far end, which an insertion can push past the table's
     edge while the pull point stays in reach (tier-1 seed 3: pin 46 cm out, workspace
-    44 cm); pinning the bag a little further in serves the same purpose. The walk stops
-    ``max_fraction`` of the way, so a pin never comes near the pull.
+    44 cm); pinning the bag a little further in serves the same purpose, and so does
+    pulling a handle a little in from its centre. The walk stops ``max_fraction`` of the
+    way, so a pin never comes near the pull.
 
     Args:
         start: Where to begin (returned if reachable).

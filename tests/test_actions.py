@@ -146,6 +146,33 @@ def test_pin_point_past_the_table_edge_moves_in_within_reach():
     assert S.seg(states["edge"]).bag[round(p.pin[1]), round(p.pin[0])]
 
 
+@pytest.mark.parametrize("holding", [None, frozenset({Arm.RIGHT})], ids=["first-pull", "other-holds"])
+def test_pull_point_past_the_table_edge_moves_in_within_reach(holding):
+    # The left arm's pull (the left handle, at the far edge) lies beyond reach; it is taken
+    # in toward the pin (or the bag's centre when the other gripper holds) onto the bag.
+    states = {"edge": S.bag_with_handles(handle_centres=((88, 240), (168, 80)), size=(140, 200)).labels}
+    backend = ScriptedBackend(states, "edge")
+    backend.holding = holding
+    reach = backend.workspace.depth / 2 - backend.workspace.margin
+    assert abs(backend.camera.pixel_to_table((88, 240))[1]) > reach  # the premise
+    ctx = make_context(backend)
+    if holding:
+        ctx.skills.run(Lift())  # any action that reports the right gripper holding
+    leaf = A.PinPullAction()
+    leaf.setup(context=ctx)
+    py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+    assert leaf.status == Status.SUCCESS
+    p = backend.executed[-1]
+    assert p.kind == "PinPull" and p.pull_arm is Arm.LEFT
+    y = abs(backend.camera.pixel_to_table(p.pull)[1])
+    assert reach - 0.01 < y <= reach  # just within reach
+    assert S.seg(states["edge"]).bag[round(p.pull[1]), round(p.pull[0])]
+    if holding:
+        assert p.pin is None
+    else:
+        assert abs(p.pin[0] - 168) <= 2 and abs(p.pin[1] - 80) <= 2  # the pin was in reach: unmoved
+
+
 def test_insert_targets_lie_inside_the_opening():
     _, backend = run_leaf(A.InsertObjectsAction(), "ready")
     targets = backend.executed[0].targets

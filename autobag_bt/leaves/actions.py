@@ -202,9 +202,12 @@ class PinPullAction(PrimitiveAction):
     the other gripper holds the bag, a lone handle in view is the free one and is pulled
     instead of a bag end (which may lie beside the held gripper), and the holding gripper
     pins by holding (no pin point: it does not move, so its point is not checked either).
-    A pin point out of the workspace's reach (the bag pushed over the table's edge) moves
-    in toward the pull point, on the bag and at most halfway, until it is within reach
-    (:func:`~autobag_bt.grasping.first_reachable`). If ``pull_arm`` already holds the bag
+    A point out of the workspace's reach (the bag pushed to or over the table's edge)
+    moves in, on the bag and at most halfway, until it is within reach
+    (:func:`~autobag_bt.grasping.first_reachable`): the pull point toward the pin point
+    (toward the bag's centre when the other gripper holds), then the pin point toward the
+    pull point; a handle's reachable part holds the bag as well as its centre (in the sim
+    an insertion left handles 1-2 cm beyond reach). If ``pull_arm`` already holds the bag
     (a retried lift whose second pull failed without homing), nothing is sent and the
     leaf succeeds.
     """
@@ -229,13 +232,18 @@ class PinPullAction(PrimitiveAction):
             free = grasping.visible_handles(seg)
             if free:
                 pull = free[0].centre
+        ws, camera, bag = self.ctx.backend.workspace, self.ctx.camera, seg.bag
+
+        def reachable(p: Pixel) -> bool:
+            return grasping.on_mask(bag, p) and ws.contains(*camera.pixel_to_table(p))
+
+        # A pull point beyond reach (the bag pushed to the table's edge) is taken in toward
+        # the other end, or the bag's centre when the other gripper holds; then the pin
+        # toward the pull.
+        inward = grasping.bag_centre(seg) if holding else pin
+        pull = grasping.first_reachable(pull, inward, reachable) or pull
         if not holding:
-            ws, camera, bag = self.ctx.backend.workspace, self.ctx.camera, seg.bag
-
-            def pinnable(p: Pixel) -> bool:
-                return grasping.on_mask(bag, p) and ws.contains(*camera.pixel_to_table(p))
-
-            pin = grasping.first_reachable(pin, pull, pinnable) or pin
+            pin = grasping.first_reachable(pin, pull, reachable) or pin
         return PinPull(
             pin=None if holding else pin,
             pull=pull,
