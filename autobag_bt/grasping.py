@@ -16,7 +16,8 @@ handle).
 
 Execution (AutoBag): :func:`shake_point`, :func:`compress_point`, :func:`flip_points`,
 :func:`bag_centre` (Recenter, Stage 2 Rotate), :func:`rotation_to_align_minor_axis`,
-:func:`dilate_points`, :func:`insertion_targets`, :func:`pin_pull_points`.
+:func:`dilate_points`, :func:`insertion_targets`, :func:`next_insertion_target`,
+:func:`pin_pull_points`.
 Data collection: :func:`sample_on_bag` (Rotate, Compress), :func:`sample_on_boundary`
 (Shake, Fold), :func:`flip_points`, :func:`bag_centre`, :func:`data_collection_choices`.
 """
@@ -24,7 +25,7 @@ Data collection: :func:`sample_on_bag` (Rotate, Compress), :func:`sample_on_boun
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -443,6 +444,38 @@ def insertion_targets(metrics: BagMetrics, n: int) -> list[Pixel]:
         m = cv2.moments(part) if part is not None and area > 0 else None
         targets.append(_pixel(m["m10"] / m["m00"], m["m01"] / m["m00"]) if m else _pixel(*(c + (t0 + t1) / 2 * major)))
     return targets
+
+
+def next_insertion_target(metrics: BagMetrics, n: int, taken: Sequence[Pixel] = ()) -> Pixel:
+    """The release point of the next of ``n`` objects, given where the earlier ones went in.
+
+    Each earlier release point is given relative to the opening centre of the frame it was
+    aimed in, and carried with the opening: it is put at this frame's centre plus that
+    offset (an object that pushed the bag in went with it). Of this frame's regions
+    (:func:`insertion_targets`) the one whose centre lies farthest from all of them is the
+    next. The regions' order alone cannot say which are taken: it follows the major axis,
+    whose sign (``du > 0``) flips between frames when the axis is near vertical, which it
+    is after Stage 2's Rotate, and a round hull's axis may turn by 90 deg. With nothing
+    taken it is region 0, :func:`insertion_targets`' first.
+
+    Args:
+        metrics: Metrics of the frame.
+        n: Number of objects (>= 1).
+        taken: Earlier objects' release points, each minus the opening centre of its frame (px).
+
+    Returns:
+        The pixel.
+
+    Raises:
+        NoGraspPointError: If there is no opening.
+
+    """
+    targets = insertion_targets(metrics, n)
+    if not taken:
+        return targets[0]
+    c, _, _ = _need_opening(metrics)
+    where = [c + np.asarray(o, dtype=float) for o in taken]
+    return max(targets, key=lambda t: min(float(np.linalg.norm(np.subtract(t, w))) for w in where))
 
 
 def pin_pull_points(seg: Segmentation, min_handle_pixels: int = PAPER.thresholds.handle_min_pixels) -> PinPullPoints:

@@ -259,9 +259,10 @@ class PinPull(Primitive):
     held for :class:`Lift`.
 
     Attributes:
-        pin: Where the other gripper presses the bag onto the table, or ``None`` when it
-            already holds the bag (the second Pin-Pull) and pins by holding: it does not
-            move, so its point is neither sent nor checked.
+        pin: Where the other gripper presses the bag onto the table, or ``None``: no pin
+            (the other gripper does not move, so no point is sent or checked), either
+            because it already holds the bag (the second Pin-Pull) and pins by holding,
+            or because no point to pin lies within reach (the pull then goes unpinned).
         pull: Where the pulling gripper grasps.
         pull_arm: The pulling gripper.
         height: Pull height h (m).

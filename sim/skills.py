@@ -599,15 +599,16 @@ def _pull_frame(ctx: SkillContext, pull_xy: np.ndarray, holder: Gripper | None) 
 def pin_pull(ctx: SkillContext, p: PinPull) -> None:
     """One gripper pins the bag, the other grasps and lifts to h or the torque limit, and keeps holding.
 
-    Without a pin point (``p.pin is None``: the other gripper holds the bag) nothing is pinned.
+    Without a pin point (``p.pin is None``: the other gripper holds the bag, or nothing to
+    pin was within reach) nothing is pinned; a free other gripper stays where it is.
     """
     pull_arm, pin_arm = p.pull_arm.value, p.pull_arm.other.value
     pull_xy, pull_top = ctx.surface_point(p.pull)
     if ctx.grippers[pull_arm].grasp is not None or ctx.grippers[pull_arm].held_object is not None:
         raise PlanningError(f"the pulling ({pull_arm}) gripper already holds something")
     pin = ctx.grippers[pin_arm]
-    # No pin point: the other gripper holds the bag and pins by holding (if the caller was
-    # wrong and it holds nothing, the pull goes unpinned).
+    # No pin point: the other gripper holds the bag and pins by holding, or holds nothing
+    # and the pull goes unpinned.
     pin_px = p.pin if pin.grasp is None and pin.held_object is None else None
     fr = ctx.ctl.friction
     if pin_px is not None:

@@ -173,6 +173,21 @@ def test_pull_point_past_the_table_edge_moves_in_within_reach(holding):
         assert abs(p.pin[0] - 168) <= 2 and abs(p.pin[1] - 80) <= 2  # the pin was in reach: unmoved
 
 
+def test_pin_point_with_nothing_in_reach_is_left_out_and_the_pull_goes_alone():
+    # The bag in a corner: the pin handle 43 cm out and even halfway to the pull 34.3 cm,
+    # past the 34 cm reach; refusing the Pin-Pull would leave the trial without a lift.
+    states = {
+        "corner": S.bag_with_handles(handle_centres=((88, 200), (168, 250)), centre=(128, 150), size=(140, 200)).labels
+    }
+    backend = ScriptedBackend(states, "corner")
+    reach = backend.workspace.depth / 2 - backend.workspace.margin
+    assert abs(backend.camera.pixel_to_table((128, 225))[1]) > reach  # the premise: halfway is out
+    leaf, backend = run_leaf(A.PinPullAction(), "corner", states)
+    assert leaf.status == Status.SUCCESS
+    (p,) = backend.executed
+    assert p.pin is None and abs(p.pull[0] - 88) <= 2 and abs(p.pull[1] - 200) <= 2
+
+
 def test_insert_targets_lie_inside_the_opening():
     _, backend = run_leaf(A.InsertObjectsAction(), "ready")
     targets = backend.executed[0].targets

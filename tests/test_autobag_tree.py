@@ -6,6 +6,7 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
+from autobag_bt.backend import OutcomeStatus
 from autobag_bt.loader import load_tree
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
@@ -74,6 +75,17 @@ def test_the_check_before_dilate_sees_the_state_after_recentring():
     # Rotate throws the bag off centre; the Dilate's guard recentres, which leaves it ready.
     tree, backend, _ = run("upward", {"Rotate": "off_centre", "Recenter": "ready", "Dilate": "upward"})
     assert backend.kinds() == ["Rotate", "Recenter", *FINISH]
+
+
+def test_a_failed_second_insertion_still_lifts_the_bag_with_the_first_object():
+    tree, backend, ctx = run(
+        "upward",
+        {"Rotate": "upward", "Dilate": "ready"},
+        outcomes={"InsertObjects": [OutcomeStatus.DONE, OutcomeStatus.FAULT]},
+    )
+    assert backend.kinds() == ["Rotate", "Dilate", "InsertObjects", "InsertObjects", *LIFT]
+    assert [p.first_object for p in backend.executed if p.kind == "InsertObjects"] == [0, 1]
+    assert "object not inserted" in ctx.flags["gave_up"]
 
 
 def test_budget_exhaustion_goes_to_the_formal_lift():

@@ -361,6 +361,22 @@ def test_three_objects_middle_at_centre_and_ordered_along_major_axis():
     assert np.all(np.diff(along) > 0) and along[1] == pytest.approx(0, abs=0.5)
 
 
+def test_next_object_takes_the_free_region_when_the_axis_sign_flips():
+    # After Stage 2's Rotate the major axis is near vertical; tilted 3 deg either way its
+    # sign (du > 0) points up in one frame and down in the other, so "region 1" of the
+    # second frame is where object 0 went in. The next object takes the other half.
+    _, first = opening(rim_axes=(40, 25), angle_deg=93.0)
+    _, second = opening(centre=(140, 120), rim_axes=(40, 25), angle_deg=87.0)
+    assert np.array(first.major_axis) @ np.array(second.major_axis) < 0  # the premise: flipped
+    t0 = G.next_insertion_target(first, 2)
+    assert t0 == G.insertion_targets(first, 2)[0]
+    offset = tuple(np.subtract(t0, first.opening_centre))
+    t1 = G.next_insertion_target(second, 2, [offset])
+    below = float((np.subtract(t1, second.opening_centre)) @ np.subtract(t0, first.opening_centre))
+    assert below < 0  # across the centre from where object 0 lies now (moved with the bag)
+    assert t1 != G.insertion_targets(second, 2)[1]  # which the regions' order alone would give
+
+
 def test_insertion_needs_an_object():
     with pytest.raises(ValueError):
         G.insertion_targets(opening()[1], 0)

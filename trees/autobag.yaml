@@ -161,7 +161,7 @@ tree:
         # Budget spent (failure mode A) or insertion failed: the formal lift still happens.
         - type: GiveUp
           name: Go to lift
-          reason: bag not opened and filled within the action budget
+          reason: bag not opened within the action budget, or an object not inserted
     - type: Retry
       name: Lift, again after a dropped grasp
       num_failures: $lift_attempts

@@ -207,7 +207,10 @@ class PinPullAction(PrimitiveAction):
     (:func:`~autobag_bt.grasping.first_reachable`): the pull point toward the pin point
     (toward the bag's centre when the other gripper holds), then the pin point toward the
     pull point; a handle's reachable part holds the bag as well as its centre (in the sim
-    an insertion left handles 1-2 cm beyond reach). If ``pull_arm`` already holds the bag
+    an insertion left handles 1-2 cm beyond reach). A pin point with nothing within reach
+    on the way is left out and the pull goes unpinned (the bag in a corner of the table,
+    tier-1 seed 1): a lift without the pin's stretch, where refusing it would end the
+    trial without one. If ``pull_arm`` already holds the bag
     (a retried lift whose second pull failed without homing), nothing is sent and the
     leaf succeeds.
     """
@@ -238,14 +241,19 @@ class PinPullAction(PrimitiveAction):
             return grasping.on_mask(bag, p) and ws.contains(*camera.pixel_to_table(p))
 
         # A pull point beyond reach (the bag pushed to the table's edge) is taken in toward
-        # the other end, or the bag's centre when the other gripper holds; then the pin
-        # toward the pull.
-        inward = grasping.bag_centre(seg) if holding else pin
-        pull = grasping.first_reachable(pull, inward, reachable) or pull
+        # the other end, or the bag's centre when the other gripper holds; then a pin point
+        # off the bag or beyond reach toward the pull. A pin beyond reach with no reachable
+        # point on the way is left out: the pull alone (refused, there would be no lift).
+        if not ws.contains(*camera.pixel_to_table(pull)):
+            inward = grasping.bag_centre(seg) if holding else pin
+            pull = grasping.first_reachable(pull, inward, reachable) or pull
+        pin_point: Pixel | None = None
         if not holding:
-            pin = grasping.first_reachable(pin, pull, reachable) or pin
+            pin_point = grasping.first_reachable(pin, pull, reachable)
+            if pin_point is None and ws.contains(*camera.pixel_to_table(pin)):
+                pin_point = pin  # in reach but off the bag all the way: the paper's point as it is
         return PinPull(
-            pin=None if holding else pin,
+            pin=pin_point,
             pull=pull,
             pull_arm=arm,
             height=self.get_input("height"),
@@ -275,10 +283,11 @@ class InsertNextObjectAction(PrimitiveAction):
     ``count`` slabs along its major axis), but each object's is cut from the frame seen
     just before it goes in, so it follows the opening when an earlier object has pushed
     the bag (in the sim a first bottle moved standing tier-1 bags 4-33 cm, and a second
-    aimed from the first frame met the rim). Object ``k`` (its ``k``-th known pose, ``k``
-    the objects this leaf has inserted since ``setup``) goes to region ``k``; a primitive
-    that does not end done leaves ``k`` as it was. With all ``count`` inserted there is
-    nothing to do.
+    aimed from the first frame met the rim). Object ``k`` is the ``k``-th known pose (``k``
+    the objects this leaf has inserted since ``setup``); the first takes region 0 and each
+    later one the region farthest from where the earlier ones went in, carried with the
+    opening (:func:`~autobag_bt.grasping.next_insertion_target`). A primitive that does
+    not end done leaves ``k`` as it was. With all ``count`` inserted there is nothing to do.
     """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
@@ -290,27 +299,39 @@ class InsertNextObjectAction(PrimitiveAction):
 
     def __init__(self, name: str = "", **kwargs: Any) -> None:
         super().__init__(name=name, **kwargs)
-        self.inserted = 0
+        self.taken: list[Pixel] = []
+        self._aim: Pixel | None = None
+
+    @property
+    def inserted(self) -> int:
+        """Objects this leaf has inserted (primitives that ended done) since ``setup``."""
+        return len(self.taken)
 
     def setup(self, **kwargs: Any) -> None:
         """Take the context; no object inserted yet."""
         super().setup(**kwargs)
-        self.inserted = 0
+        self.taken = []
 
     def satisfied(self) -> str | None:  # noqa: D102
         count = self.get_input("count")
         return f"all {count} objects inserted" if self.inserted >= count else None
 
     def make_primitive(self) -> Primitive:  # noqa: D102
-        k = self.inserted
-        target = grasping.insertion_targets(self.ctx.metrics(), self.get_input("count"))[k]
-        return InsertObjects(targets=(target,), release_height=self.get_input("release_height"), first_object=k)
+        m = self.ctx.metrics()
+        target = grasping.next_insertion_target(m, self.get_input("count"), self.taken)
+        c = m.opening_centre
+        assert c is not None  # next_insertion_target found an opening
+        self._aim = (target[0] - c[0], target[1] - c[1])
+        return InsertObjects(
+            targets=(target,), release_height=self.get_input("release_height"), first_object=self.inserted
+        )
 
     def update(self) -> Status:
         """Poll the primitive; a done one moves on to the next object."""
         status = super().update()
-        if status == Status.SUCCESS and self.handle is not None:
-            self.inserted += 1
+        if status == Status.SUCCESS and self.handle is not None and self._aim is not None:
+            self.taken.append(self._aim)
+            self._aim = None
         return status
 
 
