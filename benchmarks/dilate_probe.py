@@ -19,18 +19,20 @@ a tier; this answers "does Dilate open the sim's tier-1 states?" in a few minute
 film or skill variants (``--option bending_yield=1e-4``, ``--option handle_thickness=2e-5``).
 
 With ``--insert`` it follows the tree past Stage 2: once a Rotate or a Dilate leaves the
-opening ready (A2, E2) it inserts the objects at the tree's targets (the rim hull cut into
-one slab per object, :func:`autobag_bt.grasping.insertion_targets`) and reports, per
-object, how far inside the rim's edge loop its aim lies (cm, in plan at the rim's height;
-negative: outside) against the object's radius, how much of its footprint the camera sees
-as handle (handle film over the mouth), all at the decision frame, then the film's peak
-push, how many objects ended in the bag, and how far the bag moved and whether it still
+opening ready (A2, E2) it inserts the objects one at a time as the tree does, each at its
+region of the rim hull in the frame just before it (the hull cut into one slab per
+object, :func:`autobag_bt.grasping.insertion_targets`), and reports, per object, how far
+inside the rim's edge loop its aim lies (cm, in plan at the rim's height; negative:
+outside) against the object's radius and how much of its footprint the camera sees as
+handle (handle film over the mouth), both in that frame, and the film's peak push; then
+how many objects ended in the bag, and how far the bag moved and whether it still
 stands. Unlike the tree it stops after a Dilate that fails, and it has no recentre guard.
 
 With ``--out`` it writes ``dilate_probe.json`` and ``dilate_probe.png`` (per seed, the
 overhead frame before the first Dilate and after the last one or the insertion; with
-``--insert``, also the labels at the insertion with the rim's edge loop in magenta, the
-convex hull A_CH measures in yellow and each object's footprint at its aim in white).
+``--insert``, also the labels in the first object's frame with the rim's edge loop in
+magenta, the convex hull A_CH measures in yellow and that object's footprint at its aim
+in white).
 """
 
 from __future__ import annotations
@@ -125,7 +127,7 @@ def inside_cm(loop_xy: np.ndarray, xy: np.ndarray) -> float:
 def _aim_image(
     seg: Segmentation, m: BagMetrics, ring_px: np.ndarray, footprints: list[tuple[np.ndarray, float]]
 ) -> np.ndarray:
-    """The labels, the rim's edge loop (magenta), A_CH's hull (yellow) and each object's footprint (white)."""
+    """The labels, the rim's edge loop (magenta), A_CH's hull (yellow) and the given footprints (white)."""
     k = 4
     im = cv2.resize(_PALETTE[seg.labels], None, fx=k, fy=k, interpolation=cv2.INTER_NEAREST)
     cv2.polylines(im, [np.int32(np.asarray(m.rim_hull) * k)], True, (0, 255, 255), 1)
@@ -136,41 +138,63 @@ def _aim_image(
 
 
 def _insert(b: MujocoBackend, runner: SkillRunner, seg: Segmentation, m: BagMetrics) -> dict[str, Any]:
-    """Insert the objects where the tree would, and say where each aim lay and where each object went.
+    """Insert the objects as the tree does, and say where each aim lay and where each object went.
 
-    Aims, the edge loop and the handle cover are read at the decision frame (what the tree
-    decided on); the skill aims each later object again after the earlier ones have moved
-    the bag. A fault or refusal leaves the state restored, so ``in_bag``, ``bag_moved_cm``
-    and ``standing`` are None then.
+    One object at a time, as the tree's ``InsertNextObject`` aims them
+    (:func:`autobag_bt.grasping.next_insertion_target` in the frame just before each); each
+    aim, the edge loop and the handle cover are read in that frame. The aim picture is the
+    first object's frame. An opening lost before the next object (``status`` "stopped") or
+    an insertion that does not end done (its status) ends it there; what the bag holds, how
+    far it moved and whether it stands are read at the end either way (after a fault, of
+    the state restored to before that object).
     """
-    targets = grasping.insertion_targets(m, PAPER.protocol.objects)
-    # The skill's own aim: the pixel's ray at the rim's height (sim.skills.SkillContext.opening_xy).
+    n = PAPER.protocol.objects
     ctx = SkillContext(scene=b.scene, ctl=b.ctl, grippers=b.grippers, camera=b.camera)
-    aims = [ctx.opening_xy(t) for t in targets]
     x = b.positions()
-    ring = x[b.scene.mesh.rim_ring]
-    inside = [inside_cm(ring[:, :2], xy) for xy, _ in aims]
-    # What the camera sees where each object goes in: the share of its footprint (at the rim's
-    # height, projected) labelled handle, i.e. handle film lying over the mouth there.
-    footprints = [_footprint(b, xy, z) for xy, z in aims]
-    covered = [handle_cover(seg.labels, c, r) for c, r in footprints]
-    image = _aim_image(seg, m, project(ring, *b.resolution), footprints)
-    out = runner.run(InsertObjects(targets=tuple(targets), release_height=PAPER.insert.release_height))
-    done = out.status is OutcomeStatus.DONE
+    inside: list[float] = []
+    covered: list[float | None] = []
+    pushes: list[float] = []
+    image = None
+    first_a = m.hull_area_ratio
+    taken: list[tuple[float, float]] = []
+    status, message = OutcomeStatus.DONE.value, ""
+    for k in range(n):
+        if k > 0:
+            seg, m, _ = _look(b)
+            if not m.valid:
+                status, message = "stopped", f"no opening in view after object {k - 1}"
+                break
+        target = grasping.next_insertion_target(m, n, taken)
+        # The skill's own aim: the pixel's ray at the rim's height (sim.skills.SkillContext.opening_xy).
+        xy, z = ctx.opening_xy(target)
+        ring = b.positions()[b.scene.mesh.rim_ring]
+        inside.append(inside_cm(ring[:, :2], xy))
+        # What the camera sees where the object goes in: the share of its footprint (at the
+        # rim's height, projected) labelled handle, i.e. handle film lying over the mouth there.
+        footprint = _footprint(b, xy, z)
+        covered.append(handle_cover(seg.labels, *footprint))
+        if image is None:
+            image = _aim_image(seg, m, project(ring, *b.resolution), [footprint])
+        out = runner.run(InsertObjects(targets=(target,), release_height=PAPER.insert.release_height, first_object=k))
+        pushes.extend(out.data.get("peak_resistance_n") or [])
+        if out.status is not OutcomeStatus.DONE:
+            status, message = out.status.value, out.message
+            break
+        taken.append(tuple(np.subtract(target, m.opening_centre)))
     moved = float(np.linalg.norm(b.positions()[:, :2].mean(axis=0) - x[:, :2].mean(axis=0))) * 100
     _, _, after = _look(b)
     return {
-        "status": out.status.value,
-        "message": out.message,
-        "A_CH": m.hull_area_ratio,
+        "status": status,
+        "message": message,
+        "A_CH": first_a,
         "inside_ring_cm": inside,
         "object_radius_cm": OBJECT_RADIUS * 100,
         "handle_cover": covered,
-        "peak_push_n": out.data.get("peak_resistance_n"),
-        "objects": len(targets),
-        "in_bag": b.objects_in_bag() if done else None,
-        "bag_moved_cm": moved if done else None,
-        "standing": _standing(b) if done else None,
+        "peak_push_n": pushes,
+        "objects": n,
+        "in_bag": b.objects_in_bag(),
+        "bag_moved_cm": moved,
+        "standing": _standing(b),
         "image": image,
         "after": after,
     }
@@ -279,14 +303,12 @@ def _line(rec: dict[str, Any]) -> str:
             f"Insert (A_CH {ins['A_CH']:.2f}) {ins['status']}: aims {aim} cm inside the rim"
             f" (radius {ins['object_radius_cm']:.0f}), under handle {cover}, push {push} N"
         )
-        if ins["in_bag"] is None:
-            parts.append(f"{head}; {ins['message']}")
-        else:
-            parts.append(
-                f"{head}; {ins['in_bag']}/{ins['objects']} in the bag, bag moved {ins['bag_moved_cm']:.0f} cm"
-                + ("" if ins["standing"] else ", fell over")
-                + ("" if abs(ins["bag_moved_cm"]) < 60 else " (off the table?)")
-            )
+        parts.append(
+            f"{head}{'; ' + ins['message'] if ins['message'] else ''}; {ins['in_bag']}/{ins['objects']} in the bag,"
+            f" bag moved {ins['bag_moved_cm']:.0f} cm"
+            + ("" if ins["standing"] else ", fell over")
+            + ("" if abs(ins["bag_moved_cm"]) < 60 else " (off the table?)")
+        )
     if "error" in rec:
         parts.append(f"stopped: {rec['error']}")
     return " | ".join(parts)
@@ -296,24 +318,22 @@ def _insert_summary(recs: list[dict[str, Any]]) -> str:
     every = [r["insertion"] for r in recs if "insertion" in r]
     if not every:
         return "no opening got ready: nothing inserted"
-    ins = [i for i in every if i["in_bag"] is not None]
+    early = sum(i["status"] != OutcomeStatus.DONE.value for i in every)
     aims = [d for i in every for d in i["inside_ring_cm"]]
     covers = [c for i in every for c in i["handle_cover"] if c is not None]
     clear = sum(d >= OBJECT_RADIUS * 100 for d in aims)
     text = (
-        f"{len(every)} insertions ({len(every) - len(ins)} faulted or refused, state restored): aims a median"
+        f"{len(every)} insertions ({early} ended before the last object): aims a median"
         f" {statistics.median(aims):.1f} cm inside the rim's edge loop, {clear}/{len(aims)} at least the object's"
         f" radius ({OBJECT_RADIUS * 100:.0f} cm) inside"
     )
     if covers:
         text += f"; footprints a median {statistics.median(covers):.0%} under a handle"
-    if ins:
-        text += (
-            f"; of the {len(ins)} done: {sum(i['in_bag'] for i in ins)}/{sum(i['objects'] for i in ins)} objects in"
-            f" the bag, bag moved a median {statistics.median(i['bag_moved_cm'] for i in ins):.0f} cm, fell over"
-            f" {sum(not i['standing'] for i in ins)}"
-        )
-    return text
+    return text + (
+        f"; {sum(i['in_bag'] for i in every)}/{sum(i['objects'] for i in every)} objects in"
+        f" the bag, bag moved a median {statistics.median(i['bag_moved_cm'] for i in every):.0f} cm, fell over"
+        f" {sum(not i['standing'] for i in every)}"
+    )
 
 
 def _summary(recs: list[dict[str, Any]]) -> str:

@@ -47,7 +47,7 @@ def test_probe_inserts_where_the_tree_would_and_says_where_the_aims_lay(tmp_path
     argv = ["--seeds", "1", "--first-seed", "9", "--insert", "--out", str(tmp_path)]
     assert _load().main(argv) == 0
     out = capsys.readouterr().out
-    assert "seed  9: A_CH" in out and "1 insertions (0 faulted or refused" in out
+    assert "seed  9: A_CH" in out and "1 insertions (0 ended before the last object)" in out
     (rec,) = json.loads((tmp_path / "dilate_probe.json").read_text())["seeds"]
     (d,) = rec["dilates"]
     assert not d["ready_before"] and d["ready_after"] and "error" not in rec
