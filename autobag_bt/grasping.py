@@ -16,8 +16,8 @@ handle).
 
 Execution (AutoBag): :func:`shake_point`, :func:`compress_point`, :func:`flip_points`,
 :func:`bag_centre` (Recenter, Stage 2 Rotate), :func:`rotation_to_align_minor_axis`,
-:func:`dilate_points`, :func:`insertion_targets`, :func:`next_insertion_target`,
-:func:`pin_pull_points`.
+:func:`dilate_points`, :func:`insertion_targets`, :func:`next_insertion_target`
+(:func:`insertion_offset`), :func:`pin_pull_points`.
 Data collection: :func:`sample_on_bag` (Rotate, Compress), :func:`sample_on_boundary`
 (Shake, Fold), :func:`flip_points`, :func:`bag_centre`, :func:`data_collection_choices`.
 """
@@ -461,7 +461,8 @@ def next_insertion_target(metrics: BagMetrics, n: int, taken: Sequence[Pixel] = 
     Args:
         metrics: Metrics of the frame.
         n: Number of objects (>= 1).
-        taken: Earlier objects' release points, each minus the opening centre of its frame (px).
+        taken: Earlier objects' release points, each minus the opening centre of its frame
+            (px, :func:`insertion_offset`).
 
     Returns:
         The pixel.
@@ -476,6 +477,16 @@ def next_insertion_target(metrics: BagMetrics, n: int, taken: Sequence[Pixel] = 
     c, _, _ = _need_opening(metrics)
     where = [c + np.asarray(o, dtype=float) for o in taken]
     return max(targets, key=lambda t: min(float(np.linalg.norm(np.subtract(t, w))) for w in where))
+
+
+def insertion_offset(metrics: BagMetrics, target: Pixel) -> Pixel:
+    """``target`` relative to the frame's opening centre: how :func:`next_insertion_target` takes it.
+
+    Raises:
+        NoGraspPointError: If there is no opening.
+    """
+    c, _, _ = _need_opening(metrics)
+    return _pixel(target[0] - c[0], target[1] - c[1])
 
 
 def pin_pull_points(seg: Segmentation, min_handle_pixels: int = PAPER.thresholds.handle_min_pixels) -> PinPullPoints:

@@ -57,7 +57,7 @@ from autobag_bt.backend import OutcomeStatus, load_backend  # noqa: E402
 from autobag_bt.metrics import BagMetrics, compute_metrics  # noqa: E402
 from autobag_bt.params import PAPER  # noqa: E402
 from autobag_bt.perception import SegClass, Segmentation  # noqa: E402
-from autobag_bt.primitives import Dilate, InsertObjects, Rotate  # noqa: E402
+from autobag_bt.primitives import Dilate, InsertObjects, Pixel, Rotate  # noqa: E402
 from autobag_bt.skills import SkillRunner  # noqa: E402
 from sim.backend import MujocoBackend, TierMismatchError  # noqa: E402
 from sim.metrics import project, rim_hull_px  # noqa: E402
@@ -156,7 +156,7 @@ def _insert(b: MujocoBackend, runner: SkillRunner, seg: Segmentation, m: BagMetr
     pushes: list[float] = []
     image = None
     first_a = m.hull_area_ratio
-    taken: list[tuple[float, float]] = []
+    taken: list[Pixel] = []
     status, message = OutcomeStatus.DONE.value, ""
     for k in range(n):
         if k > 0:
@@ -180,7 +180,7 @@ def _insert(b: MujocoBackend, runner: SkillRunner, seg: Segmentation, m: BagMetr
         if out.status is not OutcomeStatus.DONE:
             status, message = out.status.value, out.message
             break
-        taken.append(tuple(np.subtract(target, m.opening_centre)))
+        taken.append(grasping.insertion_offset(m, target))
     moved = float(np.linalg.norm(b.positions()[:, :2].mean(axis=0) - x[:, :2].mean(axis=0))) * 100
     _, _, after = _look(b)
     return {

@@ -237,20 +237,23 @@ class PinPullAction(PrimitiveAction):
                 pull = free[0].centre
         ws, camera, bag = self.ctx.backend.workspace, self.ctx.camera, seg.bag
 
+        def in_reach(p: Pixel) -> bool:
+            return ws.contains(*camera.pixel_to_table(p))
+
         def reachable(p: Pixel) -> bool:
-            return grasping.on_mask(bag, p) and ws.contains(*camera.pixel_to_table(p))
+            return grasping.on_mask(bag, p) and in_reach(p)
 
         # A pull point beyond reach (the bag pushed to the table's edge) is taken in toward
         # the other end, or the bag's centre when the other gripper holds; then a pin point
         # off the bag or beyond reach toward the pull. A pin beyond reach with no reachable
         # point on the way is left out: the pull alone (refused, there would be no lift).
-        if not ws.contains(*camera.pixel_to_table(pull)):
+        if not in_reach(pull):
             inward = grasping.bag_centre(seg) if holding else pin
             pull = grasping.first_reachable(pull, inward, reachable) or pull
         pin_point: Pixel | None = None
         if not holding:
             pin_point = grasping.first_reachable(pin, pull, reachable)
-            if pin_point is None and ws.contains(*camera.pixel_to_table(pin)):
+            if pin_point is None and in_reach(pin):
                 pin_point = pin  # in reach but off the bag all the way: the paper's point as it is
         return PinPull(
             pin=pin_point,
@@ -319,9 +322,7 @@ class InsertNextObjectAction(PrimitiveAction):
     def make_primitive(self) -> Primitive:  # noqa: D102
         m = self.ctx.metrics()
         target = grasping.next_insertion_target(m, self.get_input("count"), self.taken)
-        c = m.opening_centre
-        assert c is not None  # next_insertion_target found an opening
-        self._aim = (target[0] - c[0], target[1] - c[1])
+        self._aim = grasping.insertion_offset(m, target)
         return InsertObjects(
             targets=(target,), release_height=self.get_input("release_height"), first_object=self.inserted
         )
