@@ -108,12 +108,14 @@ class MujocoBackend:
         mass_lumping: How the film's mass is shared among the vertices, overriding
             :attr:`~sim.bag.BagSpec.mass_lumping` (``--option mass_lumping=uniform``: every
             vertex the same, as before 2026-12-13's eleventh evaluation).
+        handle_profile: Rest shape of the handle loops, overriding
+            :attr:`~sim.bag.BagSpec.handle_profile` (``--option handle_profile=flat``).
 
     Raises:
         UnknownBagError: For an unknown bag name (the message lists the known ones).
         ValueError: For an unknown self-collision policy, tier or friction model, or a
             handle or body thickness that is not a positive number, a bending yield
-            that is not a number >= 0, or an unknown mass lumping.
+            that is not a number >= 0, an unknown mass lumping or handle profile.
 
     """
 
@@ -135,6 +137,7 @@ class MujocoBackend:
         bending_yield: float | str | None = None,
         thickness: float | str | None = None,
         mass_lumping: str | None = None,
+        handle_profile: str | None = None,
     ) -> None:
         self.video_fps = float(video_fps)
         if self.video_fps < 0:  # before the scene is built: bad input costs nothing
@@ -157,6 +160,8 @@ class MujocoBackend:
                 raise ValueError(f"bending_yield must be a strain >= 0, got {bending_yield!r}") from e
         if mass_lumping is not None:
             self.spec = self.spec.with_film(mass_lumping=mass_lumping)  # BagSpec names the choices
+        if handle_profile is not None:
+            self.spec = self.spec.with_film(handle_profile=handle_profile)  # BagSpec names the choices
         if isinstance(friction, str):
             if friction not in FRICTION_MODELS:
                 raise ValueError(f"friction must be one of {tuple(FRICTION_MODELS)}, got {friction!r}")

@@ -41,6 +41,9 @@ PATTERNS = ("plain", "stripes", "dots", "logo", "checker")
 MASS_LUMPING = ("area", "uniform")
 """How :class:`BagSpec` shares the film's mass among the vertices (:attr:`BagSpec.mass_lumping`)."""
 
+HANDLE_PROFILES = ("tent", "flat")
+"""Rest shapes of the handle loops (:attr:`BagSpec.handle_profile`)."""
+
 
 @dataclass(frozen=True)
 class BagSpec:
@@ -80,6 +83,14 @@ class BagSpec:
             film of even thickness weighs); ``"uniform"``, every vertex the same (MuJoCo
             flexcomp's split, which on this mesh makes the rim and the handles, where the
             cells are small, 1.2-1.6x too heavy for their film; see ``docs/sim.md``).
+        handle_profile: Rest shape of each handle loop: ``"tent"``, the rounded side's arc
+            narrowing evenly to the sealed top (a curved shell all the way up); ``"flat"``,
+            the arc flattened within the first handle row into a strap of two layers
+            ``handle_gap`` apart, closing to the seal at the top (a real bag's handle: two
+            flat layers, which fold where the tent's curvature would carry load).
+        handle_gap: Gap (m) between a flat handle's two layers at its first row; it narrows
+            evenly to 0 at the sealed top. Must exceed twice ``radius`` (the layers' contact
+            distance) so the rest shape is free of contact.
         radius: Collision radius of the shell (m).
         friction: Sliding friction of the film on the table.
         spacing: Target edge length around the tube (m).
@@ -106,6 +117,8 @@ class BagSpec:
     damping: float = 2e-4
     yield_strain: tuple[float, float] = (0.0, 1e-3)
     mass_lumping: str = "area"
+    handle_profile: str = "tent"
+    handle_gap: float = 0.015
     radius: float = 0.002
     friction: float = 0.6
     spacing: float = 0.028
@@ -130,6 +143,15 @@ class BagSpec:
         if self.mass_lumping not in MASS_LUMPING:
             raise ValueError(
                 f"bag {self.name!r}: mass_lumping must be one of {MASS_LUMPING}, got {self.mass_lumping!r}"
+            )
+        if self.handle_profile not in HANDLE_PROFILES:
+            raise ValueError(
+                f"bag {self.name!r}: handle_profile must be one of {HANDLE_PROFILES}, got {self.handle_profile!r}"
+            )
+        if not (self.handle_gap > 2 * self.radius and math.isfinite(self.handle_gap)):
+            raise ValueError(
+                f"bag {self.name!r}: handle_gap must exceed twice the radius ({2 * self.radius} m), "
+                f"got {self.handle_gap}"
             )
 
     @property
@@ -455,7 +477,14 @@ def build_mesh(spec: BagSpec | str) -> BagMesh:
             z = body_h + t * handle_h
             for j in range(m + 1):
                 pair = min(j, m - j)
-                xy = (1 - t) * base[j] + t * np.array(top_xy[pair])
+                if spec.handle_profile == "flat":
+                    # Flat from the first row up: the two layers (front j < m/2, back j > m/2)
+                    # over the top line, their gap closing evenly to the seal.
+                    gap = spec.handle_gap * (n_hrows - kh) / max(1, n_hrows - 1)
+                    layer = 0.0 if j == m // 2 else math.copysign(0.5, base[j][1])
+                    xy = np.array([top_xy[pair][0], layer * gap])
+                else:
+                    xy = (1 - t) * base[j] + t * np.array(top_xy[pair])
                 uv = (ring_s[cols[j]] / perimeter, z / total_h)
                 if kh < n_hrows:
                     grid[j, kh] = add((xy[0], xy[1], z), uv, SegClass.HANDLE)

@@ -272,3 +272,15 @@ def test_the_film_mass_is_lumped_by_area_unless_the_option_asks_for_uniform():
         b.close()
     with pytest.raises(ValueError, match="mass_lumping must be one of"):
         load_backend("mujoco", bag="train1", mass_lumping="even")
+
+
+def test_the_handle_profile_option_reaches_the_mesh_and_is_checked():
+    b = load_backend("mujoco", bag="train1", handle_profile="flat", video_fps="0")
+    try:
+        assert b.spec.handle_profile == "flat"
+        h = b.scene.rest[np.concatenate(b.scene.mesh.handles)]
+        assert np.abs(h[:, 1]).max() <= b.spec.handle_gap / 2 + 1e-9
+    finally:
+        b.close()
+    with pytest.raises(ValueError, match=r"handle_profile must be one of \('tent', 'flat'\)"):
+        load_backend("mujoco", bag="train1", handle_profile="round")

@@ -6,15 +6,25 @@ import numpy as np
 import pytest
 
 from autobag_bt.perception import SegClass
-from sim.bag import BAGS, HANDLE_MATERIAL, RIM_MATERIAL, BagSpec, UnknownBagError, build_mesh, get_bag
+from sim.bag import (
+    BAGS,
+    HANDLE_MATERIAL,
+    HANDLE_PROFILES,
+    RIM_MATERIAL,
+    BagSpec,
+    UnknownBagError,
+    build_mesh,
+    get_bag,
+)
 from sim.metrics import closed_surface
 
 pytestmark = pytest.mark.sim
 
 
+@pytest.mark.parametrize("profile", HANDLE_PROFILES)
 @pytest.mark.parametrize("name", sorted(BAGS))
-def test_mesh_is_a_closed_bag_with_an_opening(name):
-    mesh = build_mesh(name)
+def test_mesh_is_a_closed_bag_with_an_opening(name, profile):
+    mesh = build_mesh(get_bag(name).with_film(handle_profile=profile))
     uses = collections.Counter()
     for t in mesh.elements:
         for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0])):
@@ -27,9 +37,10 @@ def test_mesh_is_a_closed_bag_with_an_opening(name):
     assert 250 <= mesh.nvert <= 350
 
 
+@pytest.mark.parametrize("profile", HANDLE_PROFILES)
 @pytest.mark.parametrize("name", sorted(BAGS))
-def test_triangles_face_outward(name):
-    mesh = build_mesh(name)
+def test_triangles_face_outward(name, profile):
+    mesh = build_mesh(get_bag(name).with_film(handle_profile=profile))
     # Consistent winding: every shared edge is walked once in each direction.
     directed = collections.Counter()
     for t in mesh.elements:
@@ -104,3 +115,34 @@ def test_lumped_areas_share_each_triangle_in_thirds():
 def test_mass_lumping_is_one_of_the_named_choices():
     with pytest.raises(ValueError, match=r"bag 'train1': mass_lumping must be one of \('area', 'uniform'\)"):
         get_bag("train1").with_film(mass_lumping="even")
+
+
+def test_flat_handles_are_two_layers_closing_to_the_seal():
+    tent = build_mesh("train1")
+    spec = get_bag("train1").with_film(handle_profile="flat")
+    flat = build_mesh(spec)
+    # The same mesh (vertex order, triangles, labels); only the handles' rest shape differs.
+    assert np.array_equal(flat.elements, tent.elements) and np.array_equal(flat.labels, tent.labels)
+    moved = np.flatnonzero(np.any(flat.points != tent.points, axis=1))
+    assert set(moved) <= set(np.concatenate(flat.handles))
+    lowest_row = spec.body_height + 0.5 * spec.row_spacing  # the handles' first row and up
+    for h in flat.handles:
+        p = flat.points[h]
+        assert (p[:, 1] ** 2).max() <= (spec.handle_gap / 2) ** 2 + 1e-12  # flat: within the gap
+        top = p[:, 2] == p[:, 2].max()
+        assert np.all(p[top, 1] == 0.0)  # sealed
+        # Below the seal the two layers stand apart by more than their contact distance.
+        for z in np.unique(p[(p[:, 2] > lowest_row) & ~top, 2]):
+            row = p[p[:, 2] == z]
+            front, back = row[row[:, 1] < 0], row[row[:, 1] > 0]
+            assert len(front) == len(back) > 0
+            assert back[:, 1].min() - front[:, 1].max() > 2 * spec.radius
+        # The tent narrows evenly instead: its first row is far wider than the gap.
+        assert np.abs(tent.points[h, 1]).max() > 2 * spec.handle_gap
+
+
+def test_handle_profile_and_gap_are_checked():
+    with pytest.raises(ValueError, match=r"bag 'train1': handle_profile must be one of \('tent', 'flat'\)"):
+        get_bag("train1").with_film(handle_profile="round")
+    with pytest.raises(ValueError, match=r"bag 'train1': handle_gap must exceed twice the radius \(0.004 m\)"):
+        get_bag("train1").with_film(handle_gap=0.003)

@@ -180,6 +180,37 @@ def _drop_into_the_open_bag_and_lift(backend):
     assert backend.objects_in_bag() == 1
 
 
+def test_flat_handles_let_the_object_into_the_open_bag_and_it_stays_in_when_lifted():
+    # The same drop as above with the masses lumped by area, where tent handles fallen over
+    # the mouth carry the bottle at 15.5 N: flat two-layer handles fold away under it.
+    backend = MujocoBackend(bag="train1", handle_profile="flat")
+    try:
+        backend.reset(seed=0, tier=2)
+        x = backend.scene.rest.copy()
+        x[:, 2] += backend.spec.radius + 5e-4
+        backend.scene.set_positions(x)
+        backend.ctl.wait(0.5)
+        c, _, _ = opening_axes(backend)
+        rim_before = backend.positions()[backend.scene.mesh.rim_ring][:, :2].mean(axis=0)
+        p = demo_primitive(backend, "InsertObjects")
+        out = run(backend, type(p)(targets=(opening_pixel(backend, c),)))
+        assert out.status is OutcomeStatus.DONE, out.message
+        assert out.data["peak_resistance_n"][0] < 3.0  # tent handles: 15.5 N
+        assert backend.objects_in_bag() == 1
+        rim_after = backend.positions()[backend.scene.mesh.rim_ring][:, :2].mean(axis=0)
+        assert np.linalg.norm(rim_after - rim_before) < 0.08  # tent handles: pushed 16-55 cm
+        # Lifted the paper's way: Pin-Pull each handle, then Lift.
+        for arm in (Arm.LEFT, Arm.RIGHT):
+            out = run(backend, demo_primitive(backend, "PinPull", pull_arm=arm))
+            assert out.status is OutcomeStatus.DONE, out.message
+        out = run(backend, demo_primitive(backend, "Lift"))
+        assert out.status is OutcomeStatus.DONE, out.message
+        assert backend.bag_lifted()
+        assert backend.objects_in_bag() == 1
+    finally:
+        backend.close()
+
+
 def test_object_pushed_into_film_that_will_not_give_is_let_go_there(backend):
     # A tier-1 bag whose top is crumpled shut: a bottle driven on to the release height
     # stretched the film to 24 N and the walls, buckling, threw the bag (10 m/s; seed 1
