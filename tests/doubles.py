@@ -170,6 +170,7 @@ def bag_states() -> dict[str, np.ndarray]:
     * ``upward``: a small round-ish opening, A_CH between A1 and A2 (Stage 2 needed).
     * ``ready``: a large round opening, A_CH above A2 and E_CH below E2.
     * ``off_centre``: ``flat`` shifted far to the right.
+    * ``ready_off_centre``: ``ready`` shifted to the right, off centre.
     """
     return {
         "crumpled": S.flat_bag(size=(60, 50)).labels,
@@ -178,4 +179,5 @@ def bag_states() -> dict[str, np.ndarray]:
         "upward": S.open_bag(rim_axes=(32, 14)).labels,
         "ready": S.open_bag(rim_axes=(40, 32)).labels,
         "off_centre": S.flat_bag(centre=(215, 128), size=(60, 50)).labels,
+        "ready_off_centre": S.open_bag(centre=(200, 128), rim_axes=(40, 32)).labels,
     }

@@ -77,6 +77,12 @@ def test_the_check_before_dilate_sees_the_state_after_recentring():
     assert backend.kinds() == ["Rotate", "Recenter", *FINISH]
 
 
+def test_a_rotate_that_leaves_the_opening_ready_off_centre_is_not_followed_by_recentring():
+    # A Recenter carries the bag and can close the opening again: insert where it is.
+    tree, backend, _ = run("upward", {"Rotate": "ready_off_centre", "Recenter": "upward", "Dilate": "upward"})
+    assert backend.kinds() == ["Rotate", *FINISH]
+
+
 def test_a_failed_second_insertion_still_lifts_the_bag_with_the_first_object():
     tree, backend, ctx = run(
         "upward",

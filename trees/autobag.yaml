@@ -136,19 +136,29 @@ tree:
                                 # Rotate lifts and sets the bag down again, and that alone can
                                 # leave the opening ready (tier-1 sweep: 3 of 10 first
                                 # Rotates); a Dilate from there only closes it again. So look
-                                # before dilating, after any recentring (no action is spent).
-                                - type: RecentreGuard
-                                  name: Guard dilate
-                                  child:
-                                    type: Selector
-                                    name: Dilate unless ready
-                                    memory: true
-                                    children:
-                                      - type: OpeningReady
-                                        name: Ready after rotate?
-                                        min_hull_area: $A2
-                                        max_elongation: $E2
-                                      - {type: Dilate, name: Dilate}
+                                # before dilating: before any recentring, as after a Dilate (a
+                                # Recenter carries the bag and can close a ready opening: tier-1
+                                # seed 4, A_CH 0.45 -> 0.41), and again after it.
+                                - type: Selector
+                                  name: Dilate unless ready
+                                  memory: true
+                                  children:
+                                    - type: OpeningReady
+                                      name: Ready after rotate?
+                                      min_hull_area: $A2
+                                      max_elongation: $E2
+                                    - type: RecentreGuard
+                                      name: Guard dilate
+                                      child:
+                                        type: Selector
+                                        name: Dilate unless recentring left it ready
+                                        memory: true
+                                        children:
+                                          - type: OpeningReady
+                                            name: Ready after recentring?
+                                            min_hull_area: $A2
+                                            max_elongation: $E2
+                                          - {type: Dilate, name: Dilate}
             # One object per action, each aimed from a fresh frame: an object going in
             # can push the bag, and the next one must follow the opening.
             - type: Repeat

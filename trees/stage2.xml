@@ -12,13 +12,17 @@
             <RecentreGuard name="Guard rotate">
               <Rotate name="Align minor axis" mode="align_minor_axis"/>
             </RecentreGuard>
-            <!-- Rotate alone can leave the opening ready: look again before dilating. -->
-            <RecentreGuard name="Guard dilate">
-              <Fallback name="Dilate unless ready">
-                <OpeningReady name="Ready after rotate?" min_hull_area="0.45" max_elongation="2.88"/>
-                <Dilate name="Dilate"/>
-              </Fallback>
-            </RecentreGuard>
+            <!-- Rotate alone can leave the opening ready: look again before dilating, before
+                 any recentring (a Recenter can close it) and after it. -->
+            <Fallback name="Dilate unless ready">
+              <OpeningReady name="Ready after rotate?" min_hull_area="0.45" max_elongation="2.88"/>
+              <RecentreGuard name="Guard dilate">
+                <Fallback name="Dilate unless recentring left it ready">
+                  <OpeningReady name="Ready after recentring?" min_hull_area="0.45" max_elongation="2.88"/>
+                  <Dilate name="Dilate"/>
+                </Fallback>
+              </RecentreGuard>
+            </Fallback>
           </Sequence>
         </SuccessIsFailure>
       </Fallback>
