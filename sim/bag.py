@@ -89,8 +89,9 @@ class BagSpec:
             ``handle_gap`` apart, closing to the seal at the top (a real bag's handle: two
             flat layers, which fold where the tent's curvature would carry load).
         handle_gap: Gap (m) between a flat handle's two layers at its first row; it narrows
-            evenly to 0 at the sealed top. Must exceed twice ``radius`` (the layers' contact
-            distance) so the rest shape is free of contact.
+            evenly to 0 at the sealed top. Flat handles need the row under the seal still
+            more than twice ``radius`` (the layers' contact distance) apart, so that the rest
+            shape is free of contact: ``handle_gap / (handle_rows - 1) > 2 * radius``.
         radius: Collision radius of the shell (m).
         friction: Sliding friction of the film on the table.
         spacing: Target edge length around the tube (m).
@@ -148,11 +149,19 @@ class BagSpec:
             raise ValueError(
                 f"bag {self.name!r}: handle_profile must be one of {HANDLE_PROFILES}, got {self.handle_profile!r}"
             )
-        if not (self.handle_gap > 2 * self.radius and math.isfinite(self.handle_gap)):
+        last_gap = self.handle_gap / max(1, self.handle_rows - 1)  # the row under the seal
+        if self.handle_profile == "flat" and not (last_gap > 2 * self.radius and math.isfinite(last_gap)):
             raise ValueError(
-                f"bag {self.name!r}: handle_gap must exceed twice the radius ({2 * self.radius} m), "
-                f"got {self.handle_gap}"
+                f"bag {self.name!r}: handle_gap {self.handle_gap} m leaves the flat handles' layers "
+                f"{last_gap:.4f} m apart under the seal; they must stay more than twice the radius "
+                f"({2 * self.radius} m) apart, so handle_gap must exceed "
+                f"{2 * self.radius * max(1, self.handle_rows - 1)} m"
             )
+
+    @property
+    def handle_rows(self) -> int:
+        """Rows of mesh cells up each handle, rim to seal."""
+        return max(1, round(self.handle_length / self.row_spacing))
 
     @property
     def body_height(self) -> float:
@@ -460,7 +469,7 @@ def build_mesh(spec: BagSpec | str) -> BagMesh:
     # Handles: the ring's rounded sides continue upward; each band's front and back halves
     # are sealed together along the top edge, which lies over the side.
     m = n_r
-    n_hrows = max(1, round(handle_h / spec.row_spacing))
+    n_hrows = spec.handle_rows
     half_len = spec.gusset_depth / 2 * math.radians(spec.handle_angle) / 2
     handles = []
     for start in (2 * n_f + n_r, n_f):  # left (x < 0) first
@@ -478,8 +487,9 @@ def build_mesh(spec: BagSpec | str) -> BagMesh:
             for j in range(m + 1):
                 pair = min(j, m - j)
                 if spec.handle_profile == "flat":
-                    # Flat from the first row up: the two layers (front j < m/2, back j > m/2)
-                    # over the top line, their gap closing evenly to the seal.
+                    # Flat from the first row up: two layers over the top line, each on its
+                    # base point's side of the handle's mid-plane (y = 0; the fold vertex on
+                    # it), their gap closing evenly to the seal.
                     gap = spec.handle_gap * (n_hrows - kh) / max(1, n_hrows - 1)
                     layer = 0.0 if j == m // 2 else math.copysign(0.5, base[j][1])
                     xy = np.array([top_xy[pair][0], layer * gap])

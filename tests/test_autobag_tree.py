@@ -6,8 +6,11 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
+from autobag_bt import grasping
 from autobag_bt.backend import OutcomeStatus
 from autobag_bt.loader import load_tree
+from autobag_bt.params import PAPER
+from autobag_bt.perception import Segmentation
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
 TREE = Path(__file__).resolve().parents[1] / "trees" / "autobag.yaml"
@@ -79,8 +82,11 @@ def test_the_check_before_dilate_sees_the_state_after_recentring():
 
 def test_a_rotate_that_leaves_the_opening_ready_off_centre_is_not_followed_by_recentring():
     # A Recenter carries the bag and can close the opening again: insert where it is.
-    tree, backend, _ = run("upward", {"Rotate": "ready_off_centre", "Recenter": "upward", "Dilate": "upward"})
+    tree, backend, ctx = run("upward", {"Rotate": "ready_off_centre", "Recenter": "upward", "Dilate": "upward"})
     assert backend.kinds() == ["Rotate", *FINISH]
+    # The premise: that state is ready and off centre (the guard would recentre it).
+    seg = Segmentation(bag_states()["ready_off_centre"], index=0)
+    assert grasping.bag_offset(seg, ctx.camera) > PAPER.thresholds.off_centre
 
 
 def test_a_failed_second_insertion_still_lifts_the_bag_with_the_first_object():

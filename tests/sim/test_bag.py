@@ -125,14 +125,16 @@ def test_flat_handles_are_two_layers_closing_to_the_seal():
     assert np.array_equal(flat.elements, tent.elements) and np.array_equal(flat.labels, tent.labels)
     moved = np.flatnonzero(np.any(flat.points != tent.points, axis=1))
     assert set(moved) <= set(np.concatenate(flat.handles))
-    lowest_row = spec.body_height + 0.5 * spec.row_spacing  # the handles' first row and up
     for h in flat.handles:
         p = flat.points[h]
         assert (p[:, 1] ** 2).max() <= (spec.handle_gap / 2) ** 2 + 1e-12  # flat: within the gap
         top = p[:, 2] == p[:, 2].max()
         assert np.all(p[top, 1] == 0.0)  # sealed
+        # Each vertex stays on its side (front or back layer) of the tent's: no layers crossing.
+        side = ~top & (np.abs(tent.points[h, 1]) > 1e-9)
+        assert np.array_equal(np.sign(p[side, 1]), np.sign(tent.points[h][side, 1]))
         # Below the seal the two layers stand apart by more than their contact distance.
-        for z in np.unique(p[(p[:, 2] > lowest_row) & ~top, 2]):
+        for z in np.unique(p[~top, 2]):
             row = p[p[:, 2] == z]
             front, back = row[row[:, 1] < 0], row[row[:, 1] > 0]
             assert len(front) == len(back) > 0
@@ -144,5 +146,8 @@ def test_flat_handles_are_two_layers_closing_to_the_seal():
 def test_handle_profile_and_gap_are_checked():
     with pytest.raises(ValueError, match=r"bag 'train1': handle_profile must be one of \('tent', 'flat'\)"):
         get_bag("train1").with_film(handle_profile="round")
-    with pytest.raises(ValueError, match=r"bag 'train1': handle_gap must exceed twice the radius \(0.004 m\)"):
-        get_bag("train1").with_film(handle_gap=0.003)
+    # The row under the seal is a third of the gap on train1 (4 rows): 9 mm leaves it 3 mm.
+    flat = get_bag("train1").with_film(handle_profile="flat")
+    with pytest.raises(ValueError, match=r"bag 'train1': handle_gap 0.009 m .* handle_gap must exceed 0.012 m"):
+        flat.with_film(handle_gap=0.009)
+    assert get_bag("train1").with_film(handle_gap=0.009).handle_gap == 0.009  # tent bags do not use it
