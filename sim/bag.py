@@ -149,13 +149,13 @@ class BagSpec:
             raise ValueError(
                 f"bag {self.name!r}: handle_profile must be one of {HANDLE_PROFILES}, got {self.handle_profile!r}"
             )
-        last_gap = self.handle_gap / max(1, self.handle_rows - 1)  # the row under the seal
+        steps = max(1, self.handle_rows - 1)  # the gap narrows in these steps to the seal
+        last_gap = self.handle_gap / steps  # the row under the seal
         if self.handle_profile == "flat" and not (last_gap > 2 * self.radius and math.isfinite(last_gap)):
             raise ValueError(
                 f"bag {self.name!r}: handle_gap {self.handle_gap} m leaves the flat handles' layers "
                 f"{last_gap:.4f} m apart under the seal; they must stay more than twice the radius "
-                f"({2 * self.radius} m) apart, so handle_gap must exceed "
-                f"{2 * self.radius * max(1, self.handle_rows - 1)} m"
+                f"({2 * self.radius} m) apart, so handle_gap must exceed {2 * self.radius * steps} m"
             )
 
     @property

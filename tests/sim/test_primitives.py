@@ -139,17 +139,22 @@ def test_object_dropped_into_an_open_bag_stays_in_when_lifted(lumping):
         backend.close()
 
 
-def _drop_into_the_open_bag_and_lift(backend):
+def _held_open_insertion(backend):
+    """Set the bag to its open rest shape, let it go for 0.5 s; the insertion at its opening's centre."""
     backend.reset(seed=0, tier=2)  # any settled start: the bag is then set to its open rest shape
-    sc = backend.scene
     # Held open: the rest shape is the bag opened as wide as it goes.
-    x = sc.rest.copy()
+    x = backend.scene.rest.copy()
     x[:, 2] += backend.spec.radius + 5e-4
-    sc.set_positions(x)
+    backend.scene.set_positions(x)
     backend.ctl.wait(0.5)
     c, _, _ = opening_axes(backend)
     p = demo_primitive(backend, "InsertObjects")
-    p = type(p)(targets=(opening_pixel(backend, c),))
+    return type(p)(targets=(opening_pixel(backend, c),))
+
+
+def _drop_into_the_open_bag_and_lift(backend):
+    sc = backend.scene
+    p = _held_open_insertion(backend)
     counts = {"max": 0, "steps": 0}
     original = backend.ctl.step
 
@@ -185,15 +190,9 @@ def test_flat_handles_let_the_object_into_the_open_bag_and_it_stays_in_when_lift
     # the mouth carry the bottle at 15.5 N: flat two-layer handles fold away under it.
     backend = MujocoBackend(bag="train1", handle_profile="flat")
     try:
-        backend.reset(seed=0, tier=2)
-        x = backend.scene.rest.copy()
-        x[:, 2] += backend.spec.radius + 5e-4
-        backend.scene.set_positions(x)
-        backend.ctl.wait(0.5)
-        c, _, _ = opening_axes(backend)
+        p = _held_open_insertion(backend)
         rim_before = backend.positions()[backend.scene.mesh.rim_ring][:, :2].mean(axis=0)
-        p = demo_primitive(backend, "InsertObjects")
-        out = run(backend, type(p)(targets=(opening_pixel(backend, c),)))
+        out = run(backend, p)
         assert out.status is OutcomeStatus.DONE, out.message
         assert out.data["peak_resistance_n"][0] < 3.0  # tent handles: 15.5 N
         assert backend.objects_in_bag() == 1
