@@ -6,13 +6,15 @@ The paper sorts initial states into three tiers by eye:
 * Tier 2: expanded, slightly wrinkled, lying sideways (needs reorienting, then opening).
 * Tier 3: anything more complex, e.g. compressed with no visible handles.
 
-A state that is upright with its rim in view and A_CH already past A2 is in no tier
-(``tier`` 0, "already open"): a reset asked for any tier adjusts again rather than start
-a tier-3 trial with a bag that is ready for insertion.
+A state that is upright with its rim in view and already ready for insertion by the
+controller's own test (A_CH at least A2 and E_CH at most E2) is in no tier (``tier`` 0,
+"already open"): a reset asked for any tier adjusts again rather than start a tier-3
+trial with a bag that is ready for insertion. An upright opening that is large by A_CH
+but elongated (a slit) still needs Stage 2 and is tier 1.
 
 :func:`classify` makes that judgement from the simulator's ground truth: the opening's
 outward normal (rim polygon, :func:`sim.metrics.opening`), how much rim the overhead
-camera sees, and A_CH and S measured on the ground-truth labels exactly as the controller
+camera sees, and A_CH, E_CH and S measured on the ground-truth labels exactly as the controller
 measures them (:func:`autobag_bt.metrics.compute_metrics`), so that a state the controller
 would already call ready is never filed as tier 1. The
 thresholds are in :class:`TierCriteria`; :func:`sim.initial.initial_state` recipes are
@@ -42,7 +44,10 @@ class TierCriteria:
         sideways_deg: It faces sideways if its normal is within this angle of horizontal.
         min_rim_pixels: Rim pixels the camera must see for the rim to be recognisable
             (at the 160 x 120 perception frame).
-        max_tier1_hull: Tier 1's opening is small: A_CH below A2 (it needs Stage 2).
+        max_tier1_hull: Tier 1's opening is small: A_CH below A2 (it needs Stage 2),
+            or elongated (below).
+        max_ready_elongation: An upright opening with A_CH past A2 is ready (no tier)
+            only if E_CH is at most this, E2; more elongated, it needs Stage 2: tier 1.
         min_tier2_area: Tier 2 is expanded: S at least S1 (Stage 1 would not shake it).
     """
 
@@ -50,6 +55,7 @@ class TierCriteria:
     sideways_deg: float = 35.0
     min_rim_pixels: int = 30
     max_tier1_hull: float = PAPER.thresholds.A2
+    max_ready_elongation: float = PAPER.thresholds.E2
     min_tier2_area: float = PAPER.thresholds.S1
 
 
@@ -63,6 +69,7 @@ class TierReport:
         rim_pixels: Rim pixels in the overhead labels.
         handle_pixels: Handle pixels in the overhead labels.
         hull_area_ratio: A_CH of the ground-truth labels (rim hull over the calibration's).
+        elongation: E_CH of the ground-truth labels.
         area_ratio: S of the ground-truth labels (bag area over the laid-flat area).
         reason: Why this tier.
     """
@@ -74,6 +81,7 @@ class TierReport:
     hull_area_ratio: float
     area_ratio: float
     reason: str
+    elongation: float = math.inf
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form for result.json."""
@@ -107,14 +115,25 @@ def classify(
     rim = int((labels == int(SegClass.RIM)).sum())
     handles = int((labels == int(SegClass.HANDLE)).sum())
     m = compute_metrics(Segmentation(labels=labels, index=0), calibration)
-    a_ch, s = float(m.hull_area_ratio), float(m.area_ratio)
-    measured = {"tilt_deg": tilt, "rim_pixels": rim, "handle_pixels": handles, "hull_area_ratio": a_ch, "area_ratio": s}
+    a_ch, e_ch, s = float(m.hull_area_ratio), float(m.elongation), float(m.area_ratio)
+    measured = {
+        "tilt_deg": tilt,
+        "rim_pixels": rim,
+        "handle_pixels": handles,
+        "hull_area_ratio": a_ch,
+        "area_ratio": s,
+        "elongation": e_ch,
+    }
     if tilt <= c.upward_deg and rim >= c.min_rim_pixels:
+        up = f"opening up ({tilt:.0f} deg)"
         if a_ch < c.max_tier1_hull:
-            return TierReport(1, reason=f"opening up ({tilt:.0f} deg), {rim} rim px, A_CH {a_ch:.2f} small", **measured)
-        # The hull past A2: open already, simpler than tier 1, not the "more complex"
-        # tier 3 (a crumpled bag that springs back upright).
-        return TierReport(0, reason=f"already open: opening up ({tilt:.0f} deg), A_CH {a_ch:.2f}", **measured)
+            return TierReport(1, reason=f"{up}, {rim} rim px, A_CH {a_ch:.2f} small", **measured)
+        if e_ch > c.max_ready_elongation:  # large by its hull but a slit: Stage 2 has to round it
+            why = f"{up}, {rim} rim px, A_CH {a_ch:.2f} but E_CH {e_ch:.2f} elongated"
+            return TierReport(1, reason=why, **measured)
+        # Ready by the controller's test: open already, simpler than tier 1, not the "more
+        # complex" tier 3 (a crumpled bag that springs back upright).
+        return TierReport(0, reason=f"already open: {up}, A_CH {a_ch:.2f}, E_CH {e_ch:.2f}", **measured)
     if abs(tilt - 90.0) <= c.sideways_deg and s >= c.min_tier2_area:
         return TierReport(2, reason=f"lying sideways ({tilt:.0f} deg), expanded (S {s:.2f})", **measured)
     why = []

@@ -49,6 +49,27 @@ def test_classify(tilt, side, area, handles, tier, why):
     assert report.to_dict()["tier"] == tier
 
 
+def test_a_large_but_elongated_opening_is_tier_1_as_the_controller_would_not_insert():
+    # A 100 x 30 px rim outline: A_CH 99 * 29 / 5000 = 0.57 (past A2) but E_CH ~3.4 (past
+    # E2 = 2.88), so OpeningReady says no and Stage 2 has work to do: tier 1, not "open".
+    from autobag_bt.metrics import compute_metrics
+    from autobag_bt.params import PAPER
+    from autobag_bt.perception import Segmentation
+
+    lab = labels(0, 4_000)
+    lab[lab == 2] = 1
+    outline = np.zeros((30, 100), bool)
+    outline[[0, -1], :] = outline[:, [0, -1]] = True
+    lab[40:70, 50:150][outline] = 2
+    m = compute_metrics(Segmentation(labels=lab, index=0), CAL)
+    assert m.hull_area_ratio >= PAPER.thresholds.A2 and m.elongation > PAPER.thresholds.E2
+    report = classify(state(10), lab, CAL)
+    assert report.tier == 1 and "elongated" in report.reason
+    assert report.elongation == pytest.approx(m.elongation)
+    # The same hull made round (a 60 px square, E_CH 1) is ready: in no tier.
+    assert classify(state(10), labels(60, 4_000), CAL).tier == 0
+
+
 def test_classify_measures_a_ch_like_the_controller():
     # The metrics service's A_CH and S of the same labels, not the mesh's projection.
     from autobag_bt.metrics import compute_metrics
