@@ -8,7 +8,8 @@ on it are judged automatically.
 
 Trials are seeded: :meth:`MujocoBackend.reset` builds the initial bag state of one of the
 paper's tiers from the seed alone (same seed, same trial). Physics faults never escape:
-the primitive returns ``FAULT`` and the state from before it is restored.
+the state from before the primitive is restored and it is run once more at half the
+time step; if that faults too, the primitive returns ``FAULT`` with that state restored.
 """
 
 from __future__ import annotations
@@ -49,6 +50,11 @@ RESET_REST_MAX = 8.0
 CONTACT_TIMESTEP = 5e-3
 """Physics step (s) of primitives whose fingers push or press the film."""
 CONTACT_PHASES = frozenset({"Dilate"})
+FAULT_RETRY_TIMESTEP_SCALE = 0.5
+"""A primitive that faults is run once more from the restored state with every physics step
+(phase steps and the insertion's drop step) scaled by this. Its blow-ups are those of an
+explicit step, not of the motion: repeated from the same state the same fault came back
+every time (tier-3 seed 8's Compress, 15 times in one trial), and at 5 ms it ran through."""
 _SELFCOLLIDE_ON = 4  # mjFLEXSELF_AUTO
 
 
@@ -197,6 +203,7 @@ class MujocoBackend:
         self._camera = camera_model(*self.resolution)
         self._renderer: Any = None
         self._recorder: Any = None
+        self._timestep_scale = 1.0  # FAULT_RETRY_TIMESTEP_SCALE while a faulted primitive runs again
         self._index = 0
         self._calibration: BagCalibration | None = None
         self._spare = mujoco.MjData(m)
@@ -346,8 +353,48 @@ class MujocoBackend:
         if reason is not None:
             return Outcome(OutcomeStatus.REFUSED, reason)
         snapshot = self._snapshot()
+        status, message, ctx, wall = self._attempt(primitive, cancel, snapshot)
+        retried: dict[str, Any] | None = None
+        if status is OutcomeStatus.FAULT:
+            # The same state and motion at a finer step: the fault was the step's, not the motion's.
+            if self._recorder is not None:
+                self._recorder.drain()  # the torn attempt is not what happened
+            retried = {"first_attempt": message, "timestep_scale": FAULT_RETRY_TIMESTEP_SCALE}
+            self._timestep_scale = FAULT_RETRY_TIMESTEP_SCALE
+            try:
+                status, message, ctx, wall = self._attempt(primitive, cancel, snapshot)
+            finally:
+                self._timestep_scale = 1.0
+            if status is OutcomeStatus.FAULT:
+                message = f"{message} (also at {FAULT_RETRY_TIMESTEP_SCALE:g}x the time step)"
+        sim_t = float(self.ctl.stats.sim_time)
+        data = dict(ctx.data)
+        if retried is not None:
+            data["fault_retry"] = retried
+        data.update(
+            sim_time_s=round(sim_t, 4),
+            wall_time_s=round(wall, 4),
+            realtime_factor=round(sim_t / wall, 3) if wall > 0 else None,
+            steps=self.ctl.stats.steps,
+            slipped_layers=dict(self.ctl.stats.slipped),
+            max_stretch=round(self.monitor.max_stretch_seen, 4),
+            self_collision=bool(self.scene.model.flex_selfcollide[self.scene.flex]),
+        )
+        self._set_phase("settle")
+        return Outcome(status, message, data, self._holding())
+
+    def _attempt(
+        self, primitive: Primitive, cancel: CancelToken, snapshot: dict[str, Any]
+    ) -> tuple[OutcomeStatus, str, SkillContext, float]:
+        """Run the primitive's skill once: its status, message, context and wall time (s)."""
         self._set_phase(primitive.kind)
-        ctx = SkillContext(scene=self.scene, ctl=self.ctl, grippers=self.grippers, camera=self._camera)
+        ctx = SkillContext(
+            scene=self.scene,
+            ctl=self.ctl,
+            grippers=self.grippers,
+            camera=self._camera,
+            timestep_scale=self._timestep_scale,
+        )
         self.ctl.begin(cancel)
         wall0 = time.perf_counter()
         status, message = OutcomeStatus.DONE, ""
@@ -373,20 +420,7 @@ class MujocoBackend:
             self._restore(snapshot)
         finally:
             self._film(False)
-        wall = time.perf_counter() - wall0
-        sim_t = float(self.ctl.stats.sim_time)
-        data = dict(ctx.data)
-        data.update(
-            sim_time_s=round(sim_t, 4),
-            wall_time_s=round(wall, 4),
-            realtime_factor=round(sim_t / wall, 3) if wall > 0 else None,
-            steps=self.ctl.stats.steps,
-            slipped_layers=dict(self.ctl.stats.slipped),
-            max_stretch=round(self.monitor.max_stretch_seen, 4),
-            self_collision=bool(self.scene.model.flex_selfcollide[self.scene.flex]),
-        )
-        self._set_phase("settle")
-        return Outcome(status, message, data, self._holding())
+        return status, message, ctx, time.perf_counter() - wall0
 
     def _objects_check(self, primitive: Primitive) -> str | None:
         """Why an insertion names objects the scene does not have, or ``None``."""
@@ -523,9 +557,9 @@ class MujocoBackend:
         # InsertObjects refines the step itself around each drop (sim.skills.DROP_TIMESTEP).
         # Settling keeps the finer step while objects are in the bag (a held bag swings on).
         if phase in (Lift.kind, "settle") and self.objects_in_bag() > 0 or phase in CONTACT_PHASES:
-            m.opt.timestep = CONTACT_TIMESTEP
+            m.opt.timestep = CONTACT_TIMESTEP * self._timestep_scale
         else:
-            m.opt.timestep = TIMESTEP
+            m.opt.timestep = TIMESTEP * self._timestep_scale
 
     def _snapshot(self) -> dict[str, Any]:
         m = self.scene.model

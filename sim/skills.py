@@ -146,6 +146,8 @@ class SkillContext:
         grippers: Both grippers by name.
         camera: Pixel <-> table mapping of the primitive's pixels.
         data: Measurements collected for the outcome.
+        timestep_scale: Factor on the physics steps a skill sets itself (the insertion's
+            drop step); below 1 when the backend runs a faulted primitive again.
 
     """
 
@@ -154,6 +156,7 @@ class SkillContext:
     grippers: dict[str, Gripper]
     camera: CameraModel
     data: dict[str, Any] = field(default_factory=dict)
+    timestep_scale: float = 1.0
 
     # ------------------------------------------------------------- geometry
 
@@ -701,7 +704,7 @@ def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
         # Into the opening and the drop: a fine step while the object meets the film (the
         # stiff object-film contacts need it; 5 ms lets a dropped object through).
         m = sc.model
-        coarse, m.opt.timestep = m.opt.timestep, DROP_TIMESTEP
+        coarse, m.opt.timestep = m.opt.timestep, DROP_TIMESTEP * ctx.timestep_scale
         try:
             resisted = _ResistanceWatch(ctx.scene, i, m.opt.timestep)
             ctx.go(arm, np.array([txy[0], txy[1], release_tcp]), speed=INSERT_SPEED, stop=resisted)

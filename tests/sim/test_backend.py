@@ -109,30 +109,67 @@ def test_same_seed_same_trial(backend):
     assert not np.array_equal(xa, backend.positions()) and c.index == 0
 
 
-def test_runaway_strain_is_a_fault_and_the_state_is_restored(backend):
-    backend.reset(seed=0, tier=2)
-    before = backend.positions()
-    sc = backend.scene
-    ctl = backend.ctl
+def _sabotage(backend, attempts):
+    """Make the film tear 50 steps into each of the first ``attempts`` runs of a primitive.
+
+    Returns the original step and a list of ``(timestep, vertex positions)`` each attempt
+    started with.
+    """
+    sc, ctl = backend.scene, backend.ctl
     original = ctl.step
-    count = {"n": 0}
+    seen = []
 
     def sabotaged_step():
-        # Half a second in, a few vertices are shot upwards: the film tears apart without a NaN.
-        count["n"] += 1
-        if count["n"] == 50:
+        if ctl.stats.steps == 0:  # a new attempt: ctl.begin reset the counters
+            seen.append((sc.model.opt.timestep, backend.positions()))
+        if ctl.stats.steps == 50 and len(seen) <= attempts:
+            # A few vertices are shot upwards: the film tears apart without a NaN.
             sc.data.qvel[sc.vert_dof[:5, 2]] = 300.0
         original()
 
     ctl.step = sabotaged_step
+    return original, seen
+
+
+def test_runaway_strain_is_a_fault_and_the_state_is_restored(backend):
+    backend.reset(seed=0, tier=2)
+    before = backend.positions()
+    sc = backend.scene
+    original, seen = _sabotage(backend, attempts=2)
     try:
         out = run(backend, demo_primitive(backend, "Rotate"))
     finally:
-        ctl.step = original
+        backend.ctl.step = original
     assert out.status is OutcomeStatus.FAULT
     assert "strain" in out.message or "speed" in out.message
+    assert "also at 0.5x the time step" in out.message
+    assert len(seen) == 2 and seen[1][0] == pytest.approx(seen[0][0] / 2)
     assert np.array_equal(backend.positions(), before)
     assert np.isfinite(sc.data.qpos).all()
+
+
+def test_a_fault_is_run_again_at_half_the_step_from_the_restored_state(backend):
+    # A blow-up of the explicit step, not of the motion: the same primitive from the same
+    # state at half the step runs through (tier-3 seed 8's Compress faulted 15 times in
+    # one trial at 10 ms, the tree sending it again each time).
+    backend.reset(seed=0, tier=2)
+    before = backend.positions()
+    original, seen = _sabotage(backend, attempts=1)
+    try:
+        out = run(backend, demo_primitive(backend, "Rotate"))
+    finally:
+        backend.ctl.step = original
+    assert out.status is OutcomeStatus.DONE, out.message
+    (dt, first), (dt_retry, start_retry) = seen
+    assert dt_retry == pytest.approx(dt / 2)
+    assert np.array_equal(first, before) and np.array_equal(start_retry, before)  # restored, then run again
+    retry = out.data["fault_retry"]
+    assert retry["timestep_scale"] == 0.5
+    first_message = retry["first_attempt"]
+    assert ("strain" in first_message or "speed" in first_message) and "restored" in first_message
+    # The retry's own counters, and the step back to normal for what comes next.
+    assert out.data["steps"] > 50 and backend.scene.model.opt.timestep == pytest.approx(dt)
+    assert np.isfinite(backend.positions()).all()
 
 
 def test_cancel_stops_the_primitive(backend):
