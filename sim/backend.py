@@ -353,13 +353,21 @@ class MujocoBackend:
         if reason is not None:
             return Outcome(OutcomeStatus.REFUSED, reason)
         snapshot = self._snapshot()
+        frames_before = self._recorder.frame_count() if self._recorder is not None else 0
         status, message, ctx, wall = self._attempt(primitive, cancel, snapshot)
         retried: dict[str, Any] | None = None
-        if status is OutcomeStatus.FAULT:
+        stopped = cancel.cancelled or self.ctl.stop_requested
+        if status is OutcomeStatus.FAULT and not stopped:
             # The same state and motion at a finer step: the fault was the step's, not the motion's.
             if self._recorder is not None:
-                self._recorder.drain()  # the torn attempt is not what happened
-            retried = {"first_attempt": message, "timestep_scale": FAULT_RETRY_TIMESTEP_SCALE}
+                self._recorder.rewind(frames_before)  # the torn attempt is not what happened
+            retried = {
+                "first_attempt": message,
+                "timestep_scale": FAULT_RETRY_TIMESTEP_SCALE,
+                "first_wall_time_s": round(wall, 4),
+                "first_sim_time_s": round(float(self.ctl.stats.sim_time), 4),
+                "first_steps": self.ctl.stats.steps,
+            }
             self._timestep_scale = FAULT_RETRY_TIMESTEP_SCALE
             try:
                 status, message, ctx, wall = self._attempt(primitive, cancel, snapshot)
@@ -583,7 +591,9 @@ class MujocoBackend:
         m.eq_data[:] = snap["eq_data"]
         for a, (grasp, held, closed, free) in snap["grippers"].items():
             g = self.grippers[a]
-            g.grasp, g.held_object, g.closed, g._free_slots = grasp, held, closed, free
+            # Copies: a faulted primitive is run again from this snapshot, and the grasp
+            # bookkeeping is changed in place while it runs.
+            g.grasp, g.held_object, g.closed, g._free_slots = copy.deepcopy(grasp), held, closed, list(free)
             g.set_finger_contacts(False)
         self.air.pressure = snap["pressure"]
         self.friction.extra_normal = None

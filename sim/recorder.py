@@ -83,6 +83,20 @@ class MotionRecorder:
         self._frames.clear()
         self._next_t = -np.inf
 
+    def frame_count(self) -> int:
+        """Frames held now (a mark for :meth:`rewind`)."""
+        return len(self._frames)
+
+    def rewind(self, keep: int) -> None:
+        """Drop the frames after the first ``keep`` and restart the frame clock.
+
+        For a motion run again from a restored state: what the failed run filmed is not
+        what happened, and simulated time went back.
+        """
+        while len(self._frames) > keep:
+            self._frames.pop()
+        self._next_t = -np.inf
+
     def drain(self) -> list[np.ndarray]:
         """The frames since the last call, oldest first."""
         out = list(self._frames)

@@ -134,6 +134,7 @@ def _sabotage(backend, attempts):
 def test_runaway_strain_is_a_fault_and_the_state_is_restored(backend):
     backend.reset(seed=0, tier=2)
     before = backend.positions()
+    slots = {a: sorted(g._free_slots) for a, g in backend.grippers.items()}
     sc = backend.scene
     original, seen = _sabotage(backend, attempts=2)
     try:
@@ -141,6 +142,10 @@ def test_runaway_strain_is_a_fault_and_the_state_is_restored(backend):
     finally:
         backend.ctl.step = original
     assert out.status is OutcomeStatus.FAULT
+    # Both attempts grasped and tore; the second restore hands back the grasp bookkeeping
+    # from before the primitive, not what the first retry left in the snapshot's lists.
+    assert {a: sorted(g._free_slots) for a, g in backend.grippers.items()} == slots
+    assert all(g.grasp is None for g in backend.grippers.values())
     assert "strain" in out.message or "speed" in out.message
     assert "also at 0.5x the time step" in out.message
     assert len(seen) == 2 and seen[1][0] == pytest.approx(seen[0][0] / 2)
@@ -154,6 +159,7 @@ def test_a_fault_is_run_again_at_half_the_step_from_the_restored_state(backend):
     # one trial at 10 ms, the tree sending it again each time).
     backend.reset(seed=0, tier=2)
     before = backend.positions()
+    backend.motion_frames()  # what earlier tests filmed
     original, seen = _sabotage(backend, attempts=1)
     try:
         out = run(backend, demo_primitive(backend, "Rotate"))
@@ -167,9 +173,14 @@ def test_a_fault_is_run_again_at_half_the_step_from_the_restored_state(backend):
     assert retry["timestep_scale"] == 0.5
     first_message = retry["first_attempt"]
     assert ("strain" in first_message or "speed" in first_message) and "restored" in first_message
-    # The retry's own counters, and the step back to normal for what comes next.
-    assert out.data["steps"] > 50 and backend.scene.model.opt.timestep == pytest.approx(dt)
+    assert retry["first_steps"] >= 50 and retry["first_sim_time_s"] == pytest.approx(retry["first_steps"] * dt)
+    # The retry's own counters, every step of it at half the step; then back to normal.
+    assert out.data["sim_time_s"] == pytest.approx(out.data["steps"] * dt / 2, rel=1e-3)
+    assert backend.scene.model.opt.timestep == pytest.approx(dt)
     assert np.isfinite(backend.positions()).all()
+    # The video has the retry only (10 frames a simulated second), not the torn attempt.
+    frames = len(backend.motion_frames())
+    assert abs(frames - 10 * out.data["sim_time_s"]) <= 2 < 10 * retry["first_sim_time_s"]
 
 
 def test_cancel_stops_the_primitive(backend):
