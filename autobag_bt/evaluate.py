@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from autobag_bt.runlog import jsonable
 from autobag_bt.trial import TrialConfig, TrialSetupError, run_trial
 
 MODES = ("A", "B", "C", "D", "E")
@@ -186,13 +187,15 @@ class Summary:
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(
             json.dumps(
-                {
-                    "expected": self.expected,
-                    "setup": self.setup,
-                    "rows": self.rows(),
-                    "primitives": self.primitive_rows(),
-                    "trials": self.trials,
-                },
+                jsonable(
+                    {
+                        "expected": self.expected,
+                        "setup": self.setup,
+                        "rows": self.rows(),
+                        "primitives": self.primitive_rows(),
+                        "trials": self.trials,
+                    }
+                ),
                 indent=2,
                 default=str,
             )

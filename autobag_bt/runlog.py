@@ -42,17 +42,22 @@ CLASS_COLOURS = {
 }
 
 
-def _jsonable(v: Any) -> Any:
+def jsonable(v: Any) -> Any:
+    """``v`` with numpy values as Python ones and non-finite floats as strings (``"inf"``).
+
+    ``json.dumps`` would write ``Infinity``/``NaN``, which strict JSON readers refuse; an
+    E_CH of a bag whose rim is hidden is infinite.
+    """
     if isinstance(v, float) and not math.isfinite(v):
         return str(v)
     if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
+        return {str(k): jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
+        return [jsonable(x) for x in v]
     if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
+        return jsonable(v.tolist())
     if isinstance(v, np.generic):
-        return _jsonable(v.item())
+        return jsonable(v.item())
     return v
 
 
@@ -104,7 +109,7 @@ class RunLog:
 
     def event(self, kind: str, **fields: Any) -> None:
         """Append one line."""
-        self._log.write(json.dumps(_jsonable({"event": kind, "t": round(time.time() - self.t0, 4), **fields})) + "\n")
+        self._log.write(json.dumps(jsonable({"event": kind, "t": round(time.time() - self.t0, 4), **fields})) + "\n")
 
     def tick(self, tree: py_trees.trees.BehaviourTree) -> None:
         """Log the visited nodes' statuses if they changed since the last tick."""
@@ -171,7 +176,7 @@ class RunLog:
         """Write a JSON file in the run directory (atomically)."""
         path = self.dir / name
         tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+        tmp.write_text(json.dumps(jsonable(data), indent=2) + "\n")
         tmp.replace(path)
         return path
 

@@ -29,3 +29,17 @@ def test_summary_adds_up_primitive_outcomes_over_trials():
     assert rows["Lift"]["sent"] == 1
     md = s.markdown()
     assert "| primitive | sent | done | missed_grasp |" in md and "| Flip | 4 | 1 | 3 |" in md
+
+
+def test_summary_json_is_strict_json_when_a_trial_has_an_infinite_elongation(tmp_path):
+    # A tier-3 state whose rim is hidden has E_CH = inf in its tier check; json.dumps would
+    # write a bare Infinity, which strict JSON readers refuse.
+    s = Summary(expected=1)
+    s.trials = [{"tier": 3, "seed": 0, "wall_s": 1.0, "tier_check": {"elongation": float("inf")}, "primitives": {}}]
+    s.write(tmp_path)
+
+    def refuse(name):
+        raise ValueError(f"not strict JSON: {name}")
+
+    data = json.loads((tmp_path / "summary.json").read_text(), parse_constant=refuse)
+    assert data["trials"][0]["tier_check"]["elongation"] == "inf"
