@@ -10,8 +10,9 @@
 #   If Stage 2 cannot go on (the opening was lost, so no rim to act on), the opening
 #   starts over from the initial check, i.e. falls back to Stage 1, within the same budget.
 #
-# Every manipulation is wrapped in a RecentreGuard: if the bag drifted off centre, it
-# is recentred first (Recenter does not count toward the budget).
+# Every manipulation of Stages 1 and 2 is wrapped in a RecentreGuard: if the bag drifted
+# off centre, it is recentred first (Recenter does not count toward the budget). The
+# insertion, the Pin-Pulls and the lift are not.
 version: 1
 
 parameters:
