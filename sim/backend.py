@@ -8,8 +8,9 @@ on it are judged automatically.
 
 Trials are seeded: :meth:`MujocoBackend.reset` builds the initial bag state of one of the
 paper's tiers from the seed alone (same seed, same trial). Physics faults never escape:
-the state from before the primitive is restored and it is run once more at half the
-time step; if that faults too, the primitive returns ``FAULT`` with that state restored.
+the state from before the primitive is restored and, unless it was cancelled, it is run
+once more at half the time step; if that faults too, the primitive returns ``FAULT`` with
+that state restored.
 """
 
 from __future__ import annotations
@@ -356,7 +357,7 @@ class MujocoBackend:
         frames_before = self._recorder.frame_count() if self._recorder is not None else 0
         status, message, ctx, wall = self._attempt(primitive, cancel, snapshot)
         retried: dict[str, Any] | None = None
-        stopped = cancel.cancelled or self.ctl.stop_requested
+        stopped = (cancel is not None and cancel.cancelled) or self.ctl.stop_requested
         if status is OutcomeStatus.FAULT and not stopped:
             # The same state and motion at a finer step: the fault was the step's, not the motion's.
             if self._recorder is not None:
