@@ -66,7 +66,7 @@ def test_a_large_but_elongated_opening_is_tier_1_as_the_controller_would_not_ins
     report = classify(state(10), lab, CAL)
     assert report.tier == 1 and "elongated" in report.reason
     assert report.elongation == pytest.approx(m.elongation)
-    # The same hull made round (a 60 px square, E_CH 1) is ready: in no tier.
+    # A round hull (a 60 px square: A_CH 0.70, E_CH 1) is ready: in no tier.
     assert classify(state(10), labels(60, 4_000), CAL).tier == 0
 
 

@@ -11,6 +11,7 @@ from autobag_bt.primitives import Dilate, InsertObjects, Recenter, Shake
 from sim.bag import get_bag
 from sim.control import REST_HOLD
 from sim.demo import bag_centre, demo_primitive
+from sim.monitor import PhysicsError
 from sim.scene import PERCEPTION_RESOLUTION, project
 from tests.sim.conftest import run
 
@@ -109,21 +110,28 @@ def test_same_seed_same_trial(backend):
     assert not np.array_equal(xa, backend.positions()) and c.index == 0
 
 
-def _sabotage(backend, attempts):
-    """Make the film tear 50 steps into each of the first ``attempts`` runs of a primitive.
+def _sabotage(backend, attempts, once_grasped=False):
+    """Make the film tear in each of the first ``attempts`` runs of a primitive.
 
-    Returns the original step and a list of ``(timestep, vertex positions)`` each attempt
-    started with.
+    It tears 50 steps in (a few vertices shot upwards: the film tears apart without a
+    NaN), or with ``once_grasped`` the monitor finds runaway strain at the first step a
+    gripper holds the bag (shot vertices would tear the grasp first). Returns the original
+    step and a list of ``(timestep, vertex positions)`` each attempt started with.
     """
     sc, ctl = backend.scene, backend.ctl
     original = ctl.step
     seen = []
+    torn = set()
 
     def sabotaged_step():
         if ctl.stats.steps == 0:  # a new attempt: ctl.begin reset the counters
             seen.append((sc.model.opt.timestep, backend.positions()))
-        if ctl.stats.steps == 50 and len(seen) <= attempts:
-            # A few vertices are shot upwards: the film tears apart without a NaN.
+        held = any(g.grasp is not None for g in backend.grippers.values())
+        due = held if once_grasped else ctl.stats.steps == 50
+        if due and len(seen) <= attempts and len(seen) not in torn:
+            torn.add(len(seen))
+            if once_grasped:
+                raise PhysicsError("runaway strain (sabotaged) while the bag is held")
             sc.data.qvel[sc.vert_dof[:5, 2]] = 300.0
         original()
 
@@ -136,14 +144,14 @@ def test_runaway_strain_is_a_fault_and_the_state_is_restored(backend):
     before = backend.positions()
     slots = {a: sorted(g._free_slots) for a, g in backend.grippers.items()}
     sc = backend.scene
-    original, seen = _sabotage(backend, attempts=2)
+    original, seen = _sabotage(backend, attempts=2, once_grasped=True)
     try:
         out = run(backend, demo_primitive(backend, "Rotate"))
     finally:
         backend.ctl.step = original
     assert out.status is OutcomeStatus.FAULT
-    # Both attempts grasped and tore; the second restore hands back the grasp bookkeeping
-    # from before the primitive, not what the first retry left in the snapshot's lists.
+    # Both attempts grasped, then tore; the second restore hands back the grasp
+    # bookkeeping from before the primitive, not what the retry changed in its lists.
     assert {a: sorted(g._free_slots) for a, g in backend.grippers.items()} == slots
     assert all(g.grasp is None for g in backend.grippers.values())
     assert "strain" in out.message or "speed" in out.message
