@@ -198,10 +198,7 @@ def test_flat_handles_let_the_object_into_the_open_bag_and_it_stays_in_when_lift
         assert backend.objects_in_bag() == 1
         rim_after = backend.positions()[backend.scene.mesh.rim_ring][:, :2].mean(axis=0)
         assert np.linalg.norm(rim_after - rim_before) < 0.08  # tent handles: pushed 16-55 cm
-        # Lifted the paper's way: Pin-Pull each handle, then Lift.
-        for arm in (Arm.LEFT, Arm.RIGHT):
-            out = run(backend, demo_primitive(backend, "PinPull", pull_arm=arm))
-            assert out.status is OutcomeStatus.DONE, out.message
+        _hold_both_handles(backend)  # lifted the paper's way: Pin-Pull each handle, then Lift
         out = run(backend, demo_primitive(backend, "Lift"))
         assert out.status is OutcomeStatus.DONE, out.message
         assert backend.bag_lifted()
