@@ -249,11 +249,23 @@ class TableFriction:
         normal = np.full(len(vt), self.vertex_mass * gravity) if scalar else mass * gravity
         if self.extra_normal is not None:
             normal = normal + self.extra_normal[on]
-        if self.load is not None:
-            normal = normal + self.load[on]
         viscous = mass / p.relax_time * speed
         mag = np.minimum(viscous, p.mu * normal)
         f[on, :2] = -vt * (mag / np.maximum(speed, 1e-9))[:, None]
+        load = self.load[on] if self.load is not None else None
+        if load is not None and load.sum() > 0.0:
+            # An object resting on the film presses it onto the table with its weight, and
+            # that friction stops the object too: the film under it is held to it by their
+            # contact. So it brakes the loaded vertices' common motion (weighted by load) as
+            # it would the mass carried, stopping it in relax_time at most, capped at mu
+            # times the load. Braked as the vertices' own mass (before), a bag holding two
+            # bottles was held back by 2 mN and slid on 30 cm after a bottle dropped in.
+            total_load = float(load.sum())
+            mean = (load[:, None] * vt).sum(axis=0) / total_load
+            s = float(np.linalg.norm(mean))
+            if s > 1e-9:
+                total = min(total_load / gravity / p.relax_time * s, p.mu * total_load)
+                f[on, :2] -= np.outer(load / total_load, mean / s * total)
         if p.share_weight:
             # The rest of the bag's weight (less what the grippers carry) reaches the table
             # through the touching vertices too: the walls of a standing bag rest on its

@@ -84,3 +84,40 @@ def test_each_vertex_is_held_by_its_own_weight_when_masses_differ():
     assert f[:, 0].sum() == pytest.approx(-0.6 * 14 * VERTEX_MASS * G)  # 8 light + 2 heavy on the table
     shared = TableFriction(RADIUS, masses, (0.45, 0.35), FrictionParams(share_weight=True)).forces(x, v, G)
     assert shared[:, 0].sum() == pytest.approx(-0.6 * masses.sum() * G)  # the whole bag's weight, as before
+
+
+BOTTLE = 0.6  # N: a 61 g bottle standing on the film
+
+
+def _loaded(vx: np.ndarray | float) -> np.ndarray:
+    """Friction on the standing bag with a bottle's weight on four of its ten touching vertices."""
+    x, v = _standing_bag()
+    v[:, 0] = vx
+    fr = _friction(share=False)
+    fr.load = np.zeros(len(x))
+    fr.load[:4] = BOTTLE / 4
+    return fr.forces(x, v, G)
+
+
+def test_an_object_on_the_film_is_held_back_by_mu_times_its_weight():
+    f = _loaded(1.0)
+    assert f[:, 0].sum() == pytest.approx(-0.6 * (10 * VERTEX_MASS * G + BOTTLE))
+    np.testing.assert_allclose(f[4:10, 0], -0.6 * VERTEX_MASS * G)  # the unloaded ones: their own weight
+
+
+def test_a_slow_object_on_the_film_is_stopped_as_its_mass_would_be():
+    # Braked as the four vertices' own 0.4 g, a bag holding two bottles was held back by
+    # 2 mN and slid 30 cm after the second dropped in (tier-1 seed 1).
+    f = _loaded(1e-3)
+    own = -VERTEX_MASS / 0.02 * 1e-3
+    np.testing.assert_allclose(f[4:10, 0], own)
+    assert f[:4, 0].sum() - 4 * own == pytest.approx(-(BOTTLE / G) / 0.02 * 1e-3)
+
+
+def test_the_object_brakes_the_film_under_it_not_the_film_sliding_against_itself():
+    v = np.ones(100)
+    v[:4] = [1.0, -1.0, 1.0, -1.0]  # the film under the bottle crumpling, no net slide
+    v[4:] = 0.0
+    x, _ = _standing_bag()
+    own = _friction(share=False).forces(x, np.column_stack([v, np.zeros((100, 2))]), G)
+    np.testing.assert_allclose(_loaded(v), own)

@@ -207,6 +207,30 @@ def test_flat_handles_let_the_object_into_the_open_bag_and_it_stays_in_when_lift
         backend.close()
 
 
+def test_a_bag_holding_a_bottle_shoved_sideways_stops_as_coulomb_says():
+    # The bottle's weight presses the film under it onto the table. Braked as if that film
+    # carried only its own few mg, a bag holding two bottles slid 30 cm after the second
+    # dropped in (tier-1 seed 1, docs/evaluation.md sixteenth).
+    backend = MujocoBackend(bag="train1", handle_profile="flat")  # flat handles: the bottle goes in
+    try:
+        run(backend, _held_open_insertion(backend))
+        assert backend.objects_in_bag() == 1
+        backend.ctl.wait(1.0)
+        sc, m, d = backend.scene, backend.scene.model, backend.scene.data
+        start = sc.positions[:, :2].mean(axis=0)
+        speed = 0.3  # m/s along x: Coulomb (mu 0.6, all the weight) stops it in v^2 / 2 mu g = 8 mm
+        d.qvel[sc.vert_dof[:, 0]] = speed
+        d.qvel[sc.copy_dof[:, 0]] = speed
+        dof = m.jnt_dofadr[m.body_jntadr[sc.object_body[0]]]
+        d.qvel[dof] = speed  # the free joint's linear x velocity
+        backend.ctl.wait(1.0)
+        slid = float(np.linalg.norm(sc.positions[:, :2].mean(axis=0) - start))
+        assert slid < 0.03, slid
+        assert backend.objects_in_bag() == 1
+    finally:
+        backend.close()
+
+
 def test_object_pushed_into_film_that_will_not_give_is_let_go_there(backend):
     # A tier-1 bag whose top is crumpled shut: a bottle driven on to the release height
     # stretched the film to 24 N and the walls, buckling, threw the bag (10 m/s; seed 1
