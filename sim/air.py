@@ -200,7 +200,15 @@ class TableFriction:
         )
         return on_table | (x[:, 2] < self.floor + self.radius + self.params.band)
 
-    def object_loads(self, x: np.ndarray, centres: np.ndarray, axes: np.ndarray, length: float, mass: float) -> None:
+    def object_loads(
+        self,
+        x: np.ndarray,
+        centres: np.ndarray,
+        axes: np.ndarray,
+        length: float,
+        mass: float,
+        on_table: np.ndarray | None = None,
+    ) -> None:
         """Set :attr:`load` from objects resting on the film: each one's weight over the vertices under it.
 
         Args:
@@ -209,12 +217,16 @@ class TableFriction:
             axes: ``(K, 3)`` unit object axes.
             length: Object length (m).
             mass: Object mass (kg).
+            on_table: ``(K,)`` bool, objects touching the table (or floor) themselves: their
+                weight rests there, not on film lying beside them.
 
         """
         load = np.zeros(len(x))
         low = x[:, 2] < self.radius + 0.015
-        for c, a in zip(centres, axes, strict=True):
+        for k, (c, a) in enumerate(zip(centres, axes, strict=True)):
             if c[2] > length / 2 + 0.03:  # held or falling, not resting on the bottom
+                continue
+            if on_table is not None and on_table[k]:
                 continue
             rel = x[:, :2] - c[:2]
             axis = a[:2]

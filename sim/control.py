@@ -131,6 +131,8 @@ class Controller:
         """Optional extra force field ``field(x, v) -> (N, 3)`` on the bag (used to prepare initial states)."""
         self.on_step: Callable[[], None] | None = None
         """Optional observer called after every physics step (the motion recorder)."""
+        m = scene.model
+        self._supports = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("table", "floor")])
 
     def begin(self, cancel: CancelToken | None) -> None:
         """Start a primitive: reset the counters and the real-time reference."""
@@ -153,7 +155,9 @@ class Controller:
             g.drive(m.opt.timestep)
         x, v = sc.positions, sc.velocities
         ob = sc.object_body
-        self.friction.object_loads(x, d.xpos[ob], d.xmat[ob][:, [2, 5, 8]], OBJECT_HEIGHT, OBJECT_MASS)
+        self.friction.object_loads(
+            x, d.xpos[ob], d.xmat[ob][:, [2, 5, 8]], OBJECT_HEIGHT, OBJECT_MASS, self.objects_on_table()
+        )
         held = 0.0
         if self.friction.params.share_weight:
             held = sum(g.held_weight() for g in self.grippers.values() if g.grasp is not None)
@@ -178,6 +182,20 @@ class Controller:
             if ahead > 0.002:
                 time.sleep(ahead)
         self.stats.wall_time = time.perf_counter() - self._wall0
+
+    def objects_on_table(self) -> np.ndarray:
+        """``(K,)`` bool: objects in contact with the table or the floor themselves."""
+        sc, d = self.scene, self.scene.data
+        out = np.zeros(len(sc.object_body), dtype=bool)
+        if d.ncon == 0:
+            return out
+        pairs = d.contact.geom[: d.ncon]
+        support = np.isin(pairs, self._supports).any(axis=1)
+        if not support.any():
+            return out
+        for k, geoms in enumerate(sc.object_geoms):
+            out[k] = bool((support & np.isin(pairs, geoms).any(axis=1)).any())
+        return out
 
     def wait(self, duration: float) -> None:
         """Hold every gripper still for ``duration`` seconds."""

@@ -121,3 +121,13 @@ def test_the_object_brakes_the_film_under_it_not_the_film_sliding_against_itself
     x, _ = _standing_bag()
     own = _friction(share=False).forces(x, np.column_stack([v, np.zeros((100, 2))]), G)
     np.testing.assert_allclose(_loaded(v), own)
+
+
+def test_an_object_standing_on_the_table_itself_loads_no_film_beside_it():
+    x, _ = _standing_bag()
+    fr = _friction(share=False)
+    centre, axis = np.array([[0.0, 0.0, 0.065]]), np.array([[0.0, 0.0, 1.0]])
+    fr.object_loads(x, centre, axis, 0.13, 0.06)
+    assert fr.load[:10].sum() == pytest.approx(0.06 * G)  # the film under it carries it
+    fr.object_loads(x, centre, axis, 0.13, 0.06, on_table=np.array([True]))
+    assert not fr.load.any()
