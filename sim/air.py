@@ -14,11 +14,14 @@ module adds two external force fields on the bag's vertices, written into
   bag's contacts are MuJoCo *passive* contacts (a penalty force outside the constraint
   solver, 2-3x faster with self-collision), which are frictionless; this puts the
   friction back: each vertex resting on the table is slowed tangentially, by at most
-  ``mu`` times its normal load (its weight, the weight of an object resting on it, and
-  the press of a pinning finger).
+  ``mu`` times its normal load (its weight and the press of a pinning finger); an object
+  standing on the film adds the friction of its weight, braking the film under it as
+  the object's mass (:meth:`TableFriction.forces`).
 
 Forces are explicit; both fields limit themselves so that they can never reverse a
-vertex's velocity within one step.
+vertex's velocity within one step, except the object brake, which is sized for the
+object's mass and acts only while the object touches the film it loads (the contact
+makes the two move as one).
 """
 
 from __future__ import annotations
@@ -189,7 +192,9 @@ class TableFriction:
         self.extra_normal: np.ndarray | None = None
         """Optional ``(N,)`` additional normal load (N) per vertex, e.g. from a pinning finger."""
         self.load: np.ndarray | None = None
-        """``(N,)`` normal load (N) from objects resting on the film (see :meth:`object_loads`)."""
+        """``(N,)`` weight (N) of objects standing on the film, per vertex under them (:meth:`object_loads`).
+
+        It brakes the loaded vertices' common motion as the objects' mass (:meth:`forces`)."""
 
     def touching(self, x: np.ndarray) -> np.ndarray:
         """``(N,)`` bool: vertices resting on the table top (or on the floor, if the bag fell off)."""
@@ -207,7 +212,7 @@ class TableFriction:
         axes: np.ndarray,
         length: float,
         mass: float,
-        on_table: np.ndarray | None = None,
+        on_film: np.ndarray | None = None,
     ) -> None:
         """Set :attr:`load` from objects resting on the film: each one's weight over the vertices under it.
 
@@ -217,8 +222,10 @@ class TableFriction:
             axes: ``(K, 3)`` unit object axes.
             length: Object length (m).
             mass: Object mass (kg).
-            on_table: ``(K,)`` bool, objects touching the table (or floor) themselves: their
-                weight rests there, not on film lying beside them.
+            on_film: ``(K,)`` bool, objects whose weight rests on the film: touching it and
+                not the table or floor themselves (a bottle at its known pose loads no film
+                lying beside it, a falling one none under it). ``None``: every object low
+                enough.
 
         """
         load = np.zeros(len(x))
@@ -226,7 +233,7 @@ class TableFriction:
         for k, (c, a) in enumerate(zip(centres, axes, strict=True)):
             if c[2] > length / 2 + 0.03:  # held or falling, not resting on the bottom
                 continue
-            if on_table is not None and on_table[k]:
+            if on_film is not None and not on_film[k]:
                 continue
             rel = x[:, :2] - c[:2]
             axis = a[:2]

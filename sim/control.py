@@ -133,6 +133,8 @@ class Controller:
         """Optional observer called after every physics step (the motion recorder)."""
         m = scene.model
         self._supports = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("table", "floor")])
+        if (self._supports < 0).any():  # -1 would match the flex side of every film contact
+            raise ValueError("the scene has no 'table' or 'floor' geom")
 
     def begin(self, cancel: CancelToken | None) -> None:
         """Start a primitive: reset the counters and the real-time reference."""
@@ -156,7 +158,7 @@ class Controller:
         x, v = sc.positions, sc.velocities
         ob = sc.object_body
         self.friction.object_loads(
-            x, d.xpos[ob], d.xmat[ob][:, [2, 5, 8]], OBJECT_HEIGHT, OBJECT_MASS, self.objects_on_table()
+            x, d.xpos[ob], d.xmat[ob][:, [2, 5, 8]], OBJECT_HEIGHT, OBJECT_MASS, self.objects_on_film()
         )
         held = 0.0
         if self.friction.params.share_weight:
@@ -183,18 +185,24 @@ class Controller:
                 time.sleep(ahead)
         self.stats.wall_time = time.perf_counter() - self._wall0
 
-    def objects_on_table(self) -> np.ndarray:
-        """``(K,)`` bool: objects in contact with the table or the floor themselves."""
+    def objects_on_film(self) -> np.ndarray:
+        """``(K,)`` bool: objects standing on the bag's film, by the contacts of the last step.
+
+        An object touching the film and not the table or the floor itself: its weight
+        rests on the film, whose friction on the table then holds it back.
+        """
         sc, d = self.scene, self.scene.data
         out = np.zeros(len(sc.object_body), dtype=bool)
         if d.ncon == 0:
             return out
         pairs = d.contact.geom[: d.ncon]
-        support = np.isin(pairs, self._supports).any(axis=1)
-        if not support.any():
+        film = (d.contact.flex[: d.ncon] >= 0).any(axis=1)
+        if not film.any():
             return out
+        support = np.isin(pairs, self._supports).any(axis=1)
         for k, geoms in enumerate(sc.object_geoms):
-            out[k] = bool((support & np.isin(pairs, geoms).any(axis=1)).any())
+            mine = np.isin(pairs, geoms).any(axis=1)
+            out[k] = bool((mine & film).any() and not (mine & support).any())
         return out
 
     def wait(self, duration: float) -> None:

@@ -115,19 +115,19 @@ def test_a_slow_object_on_the_film_is_stopped_as_its_mass_would_be():
 
 
 def test_the_object_brakes_the_film_under_it_not_the_film_sliding_against_itself():
-    v = np.ones(100)
+    v = np.zeros(100)
     v[:4] = [1.0, -1.0, 1.0, -1.0]  # the film under the bottle crumpling, no net slide
-    v[4:] = 0.0
     x, _ = _standing_bag()
     own = _friction(share=False).forces(x, np.column_stack([v, np.zeros((100, 2))]), G)
     np.testing.assert_allclose(_loaded(v), own)
 
 
-def test_an_object_standing_on_the_table_itself_loads_no_film_beside_it():
+def test_an_object_not_standing_on_the_film_loads_none_of_it():
+    # On the table beside the film, or falling: the contacts say it is not on the film.
     x, _ = _standing_bag()
     fr = _friction(share=False)
     centre, axis = np.array([[0.0, 0.0, 0.065]]), np.array([[0.0, 0.0, 1.0]])
-    fr.object_loads(x, centre, axis, 0.13, 0.06)
+    fr.object_loads(x, centre, axis, 0.13, 0.06, on_film=np.array([True]))
     assert fr.load[:10].sum() == pytest.approx(0.06 * G)  # the film under it carries it
-    fr.object_loads(x, centre, axis, 0.13, 0.06, on_table=np.array([True]))
+    fr.object_loads(x, centre, axis, 0.13, 0.06, on_film=np.array([False]))
     assert not fr.load.any()

@@ -218,7 +218,7 @@ def test_a_bag_holding_a_bottle_shoved_sideways_stops_as_coulomb_says():
         backend.ctl.wait(1.0)
         # The first bottle stands on the film, which the table holds back; the second on
         # the table at its known pose, which loads no film.
-        assert backend.ctl.objects_on_table().tolist() == [False, True]
+        assert backend.ctl.objects_on_film().tolist() == [True, False]
         sc, m, d = backend.scene, backend.scene.model, backend.scene.data
         start = sc.positions[:, :2].mean(axis=0)
         speed = 0.3  # m/s along x: Coulomb (mu 0.6, all the weight) stops it in v^2 / 2 mu g = 8 mm
