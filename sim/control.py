@@ -132,9 +132,15 @@ class Controller:
         self.on_step: Callable[[], None] | None = None
         """Optional observer called after every physics step (the motion recorder)."""
         m = scene.model
-        self._supports = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("table", "floor")])
-        if (self._supports < 0).any():  # -1 would match the flex side of every film contact
+        supports = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("table", "floor")]
+        if min(supports) < 0:
             raise ValueError("the scene has no 'table' or 'floor' geom")
+        # Per geom id, padded by one entry for the -1 of a contact's flex side.
+        self._object_of_geom = np.full(m.ngeom + 1, -1)
+        for k, geoms in enumerate(scene.object_geoms):
+            self._object_of_geom[list(geoms)] = k
+        self._is_support = np.zeros(m.ngeom + 1, dtype=bool)
+        self._is_support[supports] = True
 
     def begin(self, cancel: CancelToken | None) -> None:
         """Start a primitive: reset the counters and the real-time reference."""
@@ -191,18 +197,15 @@ class Controller:
         An object touching the film and not the table or the floor itself: its weight
         rests on the film, whose friction on the table then holds it back.
         """
-        sc, d = self.scene, self.scene.data
-        out = np.zeros(len(sc.object_body), dtype=bool)
+        d = self.scene.data
+        out = np.zeros(len(self.scene.object_body), dtype=bool)
         if d.ncon == 0:
             return out
         pairs = d.contact.geom[: d.ncon]
         film = (d.contact.flex[: d.ncon] >= 0).any(axis=1)
-        if not film.any():
-            return out
-        support = np.isin(pairs, self._supports).any(axis=1)
-        for k, geoms in enumerate(sc.object_geoms):
-            mine = np.isin(pairs, geoms).any(axis=1)
-            out[k] = bool((mine & film).any() and not (mine & support).any())
+        obj = self._object_of_geom[pairs].max(axis=1)  # the object in each contact, -1 for none
+        out[obj[film & (obj >= 0)]] = True
+        out[obj[self._is_support[pairs].any(axis=1) & (obj >= 0)]] = False  # on the table itself
         return out
 
     def wait(self, duration: float) -> None:
