@@ -279,12 +279,7 @@ class TableFriction:
             # it would the mass carried, stopping it in relax_time at most, capped at mu
             # times the load. Braked as the vertices' own mass (before), a bag holding two
             # bottles was held back by 2 mN and slid on 30 cm after a bottle dropped in.
-            total_load = float(load.sum())
-            mean = (load[:, None] * vt).sum(axis=0) / total_load
-            s = float(np.linalg.norm(mean))
-            if s > 1e-9:
-                total = min(total_load / gravity / p.relax_time * s, p.mu * total_load)
-                f[on, :2] -= np.outer(load / total_load, mean / s * total)
+            f[on, :2] -= self._common_brake(vt, float(load.sum()), gravity, share=load)
         if p.share_weight:
             # The rest of the bag's weight (less what the grippers carry) reaches the table
             # through the touching vertices too: the walls of a standing bag rest on its
@@ -297,9 +292,26 @@ class TableFriction:
             # more than the bag's weight can rest on the table however they pull.
             extra = weight - min(max(held, 0.0), weight) - own
             if extra > 0.0:
-                mean = vt.mean(axis=0)
-                s = float(np.linalg.norm(mean))
-                if s > 1e-9:
-                    total = min(extra / gravity / p.relax_time * s, p.mu * extra)
-                    f[on, :2] -= mean / s * (total / len(vt))
+                f[on, :2] -= self._common_brake(vt, extra, gravity)
         return f
+
+    def _common_brake(self, vt: np.ndarray, load: float, gravity: float, share: np.ndarray | None = None) -> np.ndarray:
+        """Forces that brake the common motion of film carrying ``load`` (N) as the mass it stands for.
+
+        The common motion is the mean of ``vt`` (``(n, 2)`` tangential velocities),
+        weighted by ``share`` (``(n,)``, e.g. each vertex's part of an object's weight;
+        ``None``: evenly). It is stopped in ``relax_time`` at most, by at most ``mu *
+        load``, shared among the vertices in the same proportions.
+
+        Returns:
+            ``(n, 2)`` forces, or ``(2,)`` for every vertex alike when ``share`` is ``None``.
+        """
+        p = self.params
+        mean = vt.mean(axis=0) if share is None else (share[:, None] * vt).sum(axis=0) / load
+        s = float(np.linalg.norm(mean))
+        if s <= 1e-9:
+            return np.zeros(2)
+        total = min(load / gravity / p.relax_time * s, p.mu * load)
+        if share is None:
+            return mean / s * (total / len(vt))
+        return np.outer(share / load, mean / s * total)
