@@ -112,6 +112,10 @@ class MujocoBackend:
         thickness: Film thickness (m) of the bag's body (and of handles without a
             thickness of their own), overriding :attr:`~sim.bag.BagSpec.thickness`
             (``--option thickness=3.5e-5``; the default is 2.5x real film, docs/sim.md).
+        young: Young's modulus (Pa) of the film (body and handles), overriding
+            :attr:`~sim.bag.BagSpec.young` (``--option young=5e6``). With ``thickness``
+            it sets membrane and bending stiffness apart (``E t`` and ``E t^3``):
+            docs/evaluation.md (seventeenth) softens the membrane at the default bending.
         mass_lumping: How the film's mass is shared among the vertices, overriding
             :attr:`~sim.bag.BagSpec.mass_lumping` (``--option mass_lumping=uniform``: every
             vertex the same, as before 2026-12-13's eleventh evaluation).
@@ -121,7 +125,7 @@ class MujocoBackend:
     Raises:
         UnknownBagError: For an unknown bag name (the message lists the known ones).
         ValueError: For an unknown self-collision policy, tier or friction model, or a
-            handle or body thickness that is not a positive number, a bending yield
+            handle or body thickness or a Young's modulus that is not a positive number, a bending yield
             that is not a number >= 0, an unknown mass lumping or handle profile.
 
     """
@@ -143,6 +147,7 @@ class MujocoBackend:
         handle_thickness: float | str | None = None,
         bending_yield: float | str | None = None,
         thickness: float | str | None = None,
+        young: float | str | None = None,
         mass_lumping: str | None = None,
         handle_profile: str | None = None,
     ) -> None:
@@ -155,6 +160,11 @@ class MujocoBackend:
                 self.spec = self.spec.with_film(thickness=float(thickness))
             except ValueError as e:  # not a number, or not > 0 (BagSpec checks)
                 raise ValueError(f"thickness must be a thickness in m > 0, got {thickness!r}") from e
+        if young is not None:
+            try:
+                self.spec = self.spec.with_film(young=float(young))
+            except ValueError as e:  # not a number, or not > 0 (BagSpec checks)
+                raise ValueError(f"young must be a Young's modulus in Pa > 0, got {young!r}") from e
         if handle_thickness is not None:
             try:
                 self.spec = self.spec.with_film(handle_thickness=float(handle_thickness))

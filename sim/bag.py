@@ -132,6 +132,8 @@ class BagSpec:
             raise ValueError(f"bag {self.name!r}: implausible size {self.flat_width} x {self.flat_length} m")
         if math.pi * self.gusset_depth > 2 * self.flat_width:
             raise ValueError(f"bag {self.name!r}: gusset depth {self.gusset_depth} m exceeds a round tube's")
+        if not (self.young > 0 and math.isfinite(self.young)):
+            raise ValueError(f"bag {self.name!r}: young must be a finite number > 0 Pa, got {self.young}")
         if not (self.thickness > 0 and math.isfinite(self.thickness)):
             raise ValueError(f"bag {self.name!r}: thickness must be a finite number > 0 m, got {self.thickness}")
         if self.handle_thickness is not None and not (

@@ -290,6 +290,24 @@ def test_thickness_is_a_backend_option_that_reaches_the_model():
         base.close()
 
 
+def test_young_is_a_backend_option_that_reaches_the_model():
+    for bad in ("stiff", "0", "-2e8", "nan"):
+        with pytest.raises(ValueError, match=f"young must be a Young's modulus in Pa > 0, got '{bad}'"):
+            load_backend("mujoco", bag="train1", young=bad)
+    base = load_backend("mujoco", bag="train1", video_fps="0")
+    b = None
+    try:
+        b = load_backend("mujoco", bag="train1", young="5e7", video_fps="0")
+        assert b.spec.young == 5e7 and b.spec.thickness == base.spec.thickness
+        # The compiled bending stiffness (E t^3) is a quarter of the default 2e8 Pa's.
+        k0, k = base.scene.model.flex_bending, b.scene.model.flex_bending
+        assert np.allclose(k, 0.25 * k0) and np.abs(k0).max() > 0
+    finally:
+        if b is not None:
+            b.close()
+        base.close()
+
+
 def test_bending_yield_is_a_backend_option_that_reaches_the_model():
     for bad in ("soft", "-1e-4"):
         with pytest.raises(ValueError, match=f"bending_yield must be a strain >= 0, got '{bad}'"):

@@ -99,6 +99,12 @@ def test_film_thickness_is_a_finite_positive_number(bad):
         get_bag("train1").with_film(thickness=bad)
 
 
+@pytest.mark.parametrize("bad", [0.0, -2e8, float("inf"), float("nan")])
+def test_young_modulus_is_a_finite_positive_number(bad):
+    with pytest.raises(ValueError, match="bag 'train1': young must be a finite number > 0 Pa"):
+        get_bag("train1").with_film(young=bad)
+
+
 def test_lumped_areas_share_each_triangle_in_thirds():
     mesh = build_mesh("train1")
     p, tri = mesh.points, mesh.elements
