@@ -297,7 +297,8 @@ class MujocoBackend:
         if report.tier != tier:
             raise TierMismatchError(
                 f"no tier-{tier} state in {TIER_ATTEMPTS} attempts for seed {seed}: "
-                f"the last was tier {report.tier} ({report.reason})"
+                f"the last was tier {report.tier} ({report.reason}); another seed may have one "
+                "(docs/sim.md, 'Initial states are checked against their tier')"
             )
         self.monitor.rebase()
         if self._recorder is not None:

@@ -5,9 +5,12 @@ import threading
 import numpy as np
 import pytest
 
+import sim.backend
+import sim.tiers
 from autobag_bt.backend import Backend, CancelToken, OutcomeStatus, load_backend
 from autobag_bt.perception import SegClass
 from autobag_bt.primitives import Dilate, InsertObjects, Recenter, Shake
+from sim.backend import TierMismatchError
 from sim.bag import get_bag
 from sim.control import REST_HOLD
 from sim.demo import bag_centre, demo_primitive
@@ -251,6 +254,29 @@ def test_a_new_state_is_at_rest_when_its_tier_is_checked(backend):
     # 0.41 to 0.22 in the next 4 s.
     assert fastest < 0.01
     assert float(np.abs(backend.positions() - x0).max()) < 0.01
+
+
+def test_a_seed_without_a_state_of_its_tier_is_refused_with_what_it_made(monkeypatch):
+    real = sim.tiers.classify
+    seen = []
+
+    def never_tier_1(state, labels, calibration, criteria=None):
+        r = real(state, labels, calibration, criteria)
+        seen.append(r.tier)
+        return sim.tiers.TierReport(2, r.tilt_deg, r.rim_pixels, r.handle_pixels, 0.0, 0.7, "lying sideways (test)")
+
+    monkeypatch.setattr(sim.tiers, "classify", never_tier_1)
+    monkeypatch.setattr(sim.backend, "TIER_ATTEMPTS", 2)
+    b = load_backend("mujoco", bag="train1", video_fps="0")
+    try:
+        with pytest.raises(TierMismatchError) as e:
+            b.reset(seed=1, tier=1)
+        msg = str(e.value)
+        assert "no tier-1 state in 2 attempts for seed 1" in msg
+        assert "the last was tier 2 (lying sideways (test))" in msg and "another seed may have one" in msg
+        assert len(seen) == 2  # every attempt was classified
+    finally:
+        b.close()
 
 
 def test_settle_waits_for_rest_and_gives_up_at_its_limit(backend):
