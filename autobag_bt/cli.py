@@ -156,6 +156,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         raise BadInputError(str(e)) from e
     print(summary.markdown())
     print(f"summary: {Path(args.out) / 'summary.md'}")
+    if summary.interrupted:
+        print(
+            f"autobag-bt evaluate: interrupted after {len(summary.trials)} of {summary.expected} trials",
+            file=sys.stderr,
+        )
+        return EXIT_RUN_FAILURE
     return EXIT_OK if summary.errors == 0 else EXIT_RUN_FAILURE
 
 

@@ -16,6 +16,7 @@ import concurrent.futures
 import dataclasses
 import json
 import multiprocessing
+import os
 import statistics
 import sys
 import time
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from autobag_bt.runlog import jsonable
+from autobag_bt.runner import ENDED_STATUSES
 from autobag_bt.trial import TrialConfig, TrialSetupError, run_trial
 
 MODES = ("A", "B", "C", "D", "E")
@@ -87,11 +89,13 @@ class Summary:
         expected: Trials planned.
         setup: What the sweep ran (tree, backend, perception, tree parameter overrides,
             backend options, tiers, seeds, jobs), so a summary says which variant it measured.
+        interrupted: Ctrl-C or SIGTERM ended the sweep before every planned trial ran.
     """
 
     trials: list[dict[str, Any]] = field(default_factory=list)
     expected: int = 0
     setup: dict[str, Any] = field(default_factory=dict)
+    interrupted: bool = False
 
     def setup_line(self) -> str:
         """:attr:`setup` as one Markdown line (empty without a setup)."""
@@ -124,8 +128,10 @@ class Summary:
         for tier, ts in self.by_tier().items():
             n = len(ts)
             # only trials that ran to their end are judged; interrupted, timed-out and crashed ones are errors
-            judged = [t for t in ts if "open_bag" in t and t.get("status") in ("success", "gave_up", "failure")]
+            judged = [t for t in ts if "open_bag" in t and t.get("status") in ENDED_STATUSES]
             modes = Counter(t.get("failure_mode") for t in judged if t.get("failure_mode"))
+            # failed trials none of (A)-(E) describes (the tree stopped on its own; judge.failure_mode)
+            other = sum(1 for t in judged if not t.get("failure_mode") and not t.get("success_n2"))
             rows.append(
                 {
                     "tier": tier,
@@ -136,6 +142,7 @@ class Summary:
                     "success_n1": sum(bool(t.get("success_n1")) for t in judged),
                     "success_n2": sum(bool(t.get("success_n2")) for t in judged),
                     "failure_modes": {m: modes.get(m, 0) for m in MODES},
+                    "other_failures": other,
                     "errors": len(ts) - len(judged),
                     "actions": _mean_std([t["actions"] for t in judged]),
                     "wall_s": _mean_std([t["wall_s"] for t in ts]),
@@ -161,11 +168,19 @@ class Summary:
         for r in self.rows():
             n = r["trials"]
             modes = "/".join(str(r["failure_modes"][m]) for m in MODES)
+            if r["other_failures"]:
+                modes += f" (+{r['other_failures']} in no mode)"
             lines.append(
                 f"| {r['tier']} | {n} | {r['open_bag']}/{n} | {r['placed']} | {r['contained']} | "
                 f"{r['success_n1']}/{n} | {r['success_n2']}/{n} | {modes} | {r['errors']} | "
                 f"{r['actions']} | {r['wall_s']} |"
             )
+        if self.errors:
+            lines += [
+                "",
+                "Open Bag, n>=1 and n=2 count over all trials (an error, a trial that did not run to its end, "
+                "counts as no success); #Placed, #Contained, actions and the modes are over the judged trials only.",
+            ]
         prims = self.primitive_rows()
         if prims:
             statuses = sorted({k for r in prims for k in r} - {"primitive", "sent"}, key=lambda s: (s != "done", s))
@@ -185,11 +200,13 @@ class Summary:
     def write(self, out: Path) -> None:
         """Write summary.json and summary.md."""
         out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(
+        _write_atomic(
+            out / "summary.json",
             json.dumps(
                 jsonable(
                     {
                         "expected": self.expected,
+                        "interrupted": self.interrupted,
                         "setup": self.setup,
                         "rows": self.rows(),
                         "primitives": self.primitive_rows(),
@@ -198,11 +215,20 @@ class Summary:
                 ),
                 indent=2,
                 default=str,
-            )
+            ),
         )
-        (out / "summary.md").write_text(
-            f"# Evaluation ({len(self.trials)}/{self.expected} trials)\n\n{self.setup_line()}{self.markdown()}"
+        cut = ", interrupted" if self.interrupted else ""
+        _write_atomic(
+            out / "summary.md",
+            f"# Evaluation ({len(self.trials)}/{self.expected} trials{cut})\n\n{self.setup_line()}{self.markdown()}",
         )
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file, so a crash never leaves half a file."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def evaluate(
@@ -274,7 +300,17 @@ def evaluate(
 
     if jobs <= 1:  # in this process, one after another
         for c in configs:
-            record(_one(c))
+            t1 = time.time()
+            try:
+                trial = _one(c)
+            except KeyboardInterrupt:  # Ctrl-C during a reset, before a runner could catch it
+                trial = {"status": "interrupted", "message": "Ctrl-C during the reset", "seed": c.seed}
+                trial.update(tier=c.backend_options.get("tier"), wall_s=round(time.time() - t1, 2))
+            # The runner caught Ctrl-C or SIGTERM: end the sweep (the summary on disk says so).
+            summary.interrupted = trial.get("status") == "interrupted"
+            record(trial)
+            if summary.interrupted:
+                break
         return summary
     ctx = multiprocessing.get_context("spawn")  # fresh interpreter per worker: no inherited GL/physics state
     with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:

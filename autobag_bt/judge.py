@@ -18,6 +18,7 @@ insertion (#Placed) and after the lift (#Contained).
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -82,7 +83,10 @@ class Verdict:
         success_n1: At least one object contained when lifted.
         success_n2: All (both) objects contained when lifted.
         actions: Actions, Recenter excluded.
-        failure_mode: The mode that ended a trial that is not an n = 2 success, else ``None``.
+        failure_mode: The mode that ended a trial that is not an n = 2 success; ``None``
+            for an n = 2 success, for a trial none of the modes describes
+            (:func:`failure_mode`) and for one that did not run to its end (interrupted,
+            timed out).
         objects: Objects the trial tried to insert.
     """
 
@@ -102,6 +106,10 @@ class Verdict:
         return d
 
 
+VERDICT_FIELDS = ("open_bag", "placed", "contained", "success_n1", "success_n2", "failure_mode")
+"""The paper's measures in ``result.json`` (besides ``actions``); null where no trial ran."""
+
+
 def failure_mode(
     *,
     open_bag: bool,
@@ -110,23 +118,28 @@ def failure_mode(
     objects: int,
     lifted: bool,
     in_workspace: bool,
+    budget_exhausted: bool,
+    out_of_reach: bool = False,
 ) -> FailureMode | None:
     """The mode that ended the trial.
 
-    A bag off the table ends everything (B). A bag never opened ran out of actions (A;
-    the tree's loops are bounded by the budget). An opened bag that did not come off the
-    table is a failed lift (E). Of a lifted bag, objects lost on the way up are (D); an
-    object that never went into the opening is (C).
+    A bag off the table, or out of the arms' reach (the budget ended the tree after the
+    workspace check refused primitive after primitive), ends everything (B). A bag never
+    opened ran out of actions (A) if the action budget was spent. An opened bag that did
+    not come off the table is a failed lift (E). Of a lifted bag, objects lost on the way
+    up are (D); an object that never went into the opening is (C).
 
     Returns:
-        ``None`` for an n = 2 success (every object contained).
+        ``None`` for an n = 2 success (every object contained), and for a trial that none
+        of (A)-(E) describes: a tree that stopped without opening the bag, spending its
+        budget or losing the bag (the run's status and message say why).
     """
     if contained >= objects:
         return None
-    if not in_workspace:
+    if not in_workspace or out_of_reach:
         return FailureMode.B
     if not open_bag:
-        return FailureMode.A
+        return FailureMode.A if budget_exhausted else None
     if not lifted:
         return FailureMode.E
     if contained < placed:
@@ -167,8 +180,15 @@ class Judge:
         if kind != "Lift":  # where the bag lay before the lift; a recentred bag is back in
             self.in_workspace = self.truth.bag_in_workspace()
 
-    def verdict(self) -> Verdict:
-        """The verdict of the trial so far."""
+    def verdict(self, flags: Mapping[str, Any], *, ended: bool = True) -> Verdict:
+        """The verdict of the trial so far.
+
+        Args:
+            flags: What the tree's nodes reported (:attr:`autobag_bt.context.Context.flags`:
+                ``budget_exhausted``, ``out_of_reach``).
+            ended: The trial ran to its end. One cut short (interrupted, timed out) has
+                its measures so far and no failure mode: nothing ended it but the cut.
+        """
         mode = failure_mode(
             open_bag=self.open_bag,
             placed=self.placed,
@@ -176,7 +196,11 @@ class Judge:
             objects=self.objects,
             lifted=self.lifted,
             in_workspace=self.in_workspace,
+            budget_exhausted=bool(flags.get("budget_exhausted")),
+            out_of_reach=bool(flags.get("out_of_reach")),
         )
+        if not ended:
+            mode = None
         return Verdict(
             open_bag=self.open_bag,
             placed=self.placed,

@@ -28,6 +28,9 @@ from autobag_bt.metrics import BagMetrics
 from autobag_bt.runlog import RunLog
 from autobag_bt.skills import ActionRecord
 
+ENDED_STATUSES = ("success", "gave_up", "failure")
+"""Statuses of a run that ended on its own; only such a run is judged (its failure mode)."""
+
 
 @dataclass
 class RunResult:
@@ -268,7 +271,8 @@ class TrialRunner:
         records = self.context.skills.records
         extra = dict(extra or {})
         if self.judge is not None:
-            extra.update(self.judge.verdict().to_dict())
+            ended = status in ENDED_STATUSES
+            extra.update(self.judge.verdict(self.context.flags, ended=ended).to_dict())
         return RunResult(
             status=status,
             ticks=self.tree.count,

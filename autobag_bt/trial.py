@@ -51,6 +51,20 @@ class TrialConfig:
         return Path(self.out) if self.out else Path("runs") / _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
 
 
+def objects_to_insert(root: Any) -> int:
+    """Objects the tree inserts: the ``count`` of its insertion leaves; the paper's two if it has none.
+
+    The judge's n = 2 ("all objects contained") is over these, so ``--set objects=1`` is
+    judged as a one-object trial.
+    """
+    from autobag_bt.leaves.actions import InsertNextObjectAction, InsertObjectsAction
+    from autobag_bt.params import PAPER
+
+    leaves = (InsertObjectsAction, InsertNextObjectAction)
+    counts = [int(n.get_input("count")) for n in root.iterate() if isinstance(n, leaves)]
+    return max(counts, default=PAPER.protocol.objects)
+
+
 def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[RunResult, Path]:
     """Run one trial and write its run directory.
 
@@ -66,9 +80,8 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
     """
     from autobag_bt.backend import UnknownBackendError, load_backend
     from autobag_bt.context import Context
-    from autobag_bt.judge import GroundTruth, Judge
+    from autobag_bt.judge import VERDICT_FIELDS, GroundTruth, Judge
     from autobag_bt.loader import TreeFileError, load_tree
-    from autobag_bt.params import PAPER
     from autobag_bt.perception import PerceptionService, load_model
     from autobag_bt.runlog import RunLog
     from autobag_bt.runner import TrialRunner
@@ -108,17 +121,27 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
     try:
         try:
             backend.reset(seed=cfg.seed)
-        except Exception as e:  # e.g. no state of the requested tier for this seed: a failed trial
+        except (Exception, KeyboardInterrupt) as e:  # e.g. no state of the requested tier for this seed
+            # No trial ran: the paper's measures are unknown (null), and what the backend
+            # knows of the attempt (the tier check of its last state) is kept.
+            extra.update(dict.fromkeys(VERDICT_FIELDS))
+            info = getattr(backend, "trial_info", dict)()
+            if info.get("tier_check") is not None:
+                extra["tier_check"] = info["tier_check"]
+            interrupted = isinstance(e, KeyboardInterrupt)
+            why = "Ctrl-C during the reset" if interrupted else f"reset failed: {type(e).__name__}: {e}"
             log = RunLog(out, images=False)
-            result = RunResult("error", 0, 0, 0, 0.0, message=f"reset failed: {type(e).__name__}: {e}", extra=extra)
+            result = RunResult("interrupted" if interrupted else "error", 0, 0, 0, 0.0, message=why, extra=extra)
             log.write_json("result.json", result.to_dict())
             log.close()
+            if interrupted:
+                raise
             return result, out
         extra.update(getattr(backend, "trial_info", dict)())  # what the backend knows of this trial
         ctx = Context(
             backend=backend, perception=PerceptionService(model), skills=skills, rng=np.random.default_rng(cfg.seed)
         )
-        judge = Judge(backend, objects=PAPER.protocol.objects) if isinstance(backend, GroundTruth) else None
+        judge = Judge(backend, objects=objects_to_insert(root)) if isinstance(backend, GroundTruth) else None
         runner = TrialRunner(root, ctx, log=RunLog(out), time_limit=cfg.time_limit, judge=judge, out=status)
         result = runner.run(extra=extra)
     finally:

@@ -219,4 +219,58 @@ def test_run_whose_reset_fails_exits_3_and_says_why(tmp_path, monkeypatch, capsy
     assert rc == 3
     result = json.loads((out / "result.json").read_text())
     assert result["status"] == "error" and "no tier-3 state" in result["message"]
+    # The paper's measures are there, unknown: no trial ran to judge.
+    for key in ("open_bag", "placed", "contained", "success_n1", "success_n2", "failure_mode"):
+        assert key in result and result[key] is None
+    assert result["actions"] == 0
     assert "could not run" in capsys.readouterr().err
+
+
+def test_ctrl_c_during_the_reset_leaves_a_result_and_stops(tmp_path, monkeypatch):
+    class Slow(TruthBackend):
+        def reset(self, seed=None, tier=None):
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(
+        backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: Slow(bag_states(), "upward"))}
+    )
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "interrupted" and result["failure_mode"] is None
+
+
+def test_evaluate_one_at_a_time_stops_at_an_interrupted_trial(tmp_path, scripted_backend, monkeypatch, capsys):
+    import autobag_bt.evaluate as ev
+
+    real, ran = ev._one, []
+
+    def one(cfg):
+        ran.append(cfg.seed)
+        out = real(cfg)
+        if cfg.seed == 1:  # as if Ctrl-C reached this trial's runner
+            out["status"] = "interrupted"
+        return out
+
+    monkeypatch.setattr(ev, "_one", one)
+    args = ["evaluate", TREE, "--backend", "scripted", "--perception", "oracle", "--tiers", "1", "--seeds", "4"]
+    assert main([*args, "--jobs", "1", "--out", str(tmp_path / "eval")]) == 1
+    assert ran == [0, 1]  # seeds 2 and 3 never started
+    summary = json.loads((tmp_path / "eval" / "summary.json").read_text())
+    assert summary["interrupted"] is True and len(summary["trials"]) == 2
+    assert "interrupted after 2 of 4 trials" in capsys.readouterr().err
+    assert "2/4 trials, interrupted" in (tmp_path / "eval" / "summary.md").read_text()
+
+
+def test_a_one_object_tree_is_judged_on_one_object(tmp_path, scripted_backend):
+    # The scripted bag keeps 1 of the objects in: with --set objects=1 that is an n = 2
+    # ("all contained") success, not mode D.
+    out = tmp_path / "run"
+    args = ["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)]
+    main([*args, "--set", "objects=1"])
+    result = json.loads((out / "result.json").read_text())
+    assert result["objects"] == 1 and result["success_n2"] is True and result["failure_mode"] is None
+    main([*args[:-1], str(tmp_path / "two")])
+    two = json.loads((tmp_path / "two" / "result.json").read_text())
+    assert two["objects"] == 2 and two["success_n2"] is False and two["failure_mode"] == "D"

@@ -43,3 +43,19 @@ def test_summary_json_is_strict_json_when_a_trial_has_an_infinite_elongation(tmp
 
     data = json.loads((tmp_path / "summary.json").read_text(), parse_constant=refuse)
     assert data["trials"][0]["tier_check"]["elongation"] == "inf"
+
+
+def test_summary_counts_failures_in_no_mode_and_says_what_its_rates_count():
+    s = Summary(expected=3)
+    judged = {"tier": 2, "wall_s": 1.0, "status": "failure", "open_bag": False, "placed": 0, "contained": 0}
+    judged |= {"success_n1": False, "success_n2": False, "actions": 4, "primitives": {}}
+    s.trials = [
+        {**judged, "seed": 0, "failure_mode": None},  # stopped on its own, budget left
+        {**judged, "seed": 1, "failure_mode": "A", "actions": 15},
+        {"tier": 2, "seed": 2, "wall_s": 1.0, "status": "error", "message": "reset failed", "primitives": {}},
+    ]
+    (row,) = s.rows()
+    assert row["failure_modes"]["A"] == 1 and row["other_failures"] == 1 and row["errors"] == 1
+    md = s.markdown()
+    assert "| 1/0/0/0/0 (+1 in no mode) | 1 |" in md
+    assert "count over all trials" in md and "over the judged trials only" in md

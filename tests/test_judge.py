@@ -9,6 +9,7 @@ from tests.doubles import TruthBackend, bag_states, make_context
 
 def mode(**kw):
     base = {"open_bag": True, "placed": 2, "contained": 2, "objects": 2, "lifted": True, "in_workspace": True}
+    base["budget_exhausted"] = False
     return failure_mode(**{**base, **kw})
 
 
@@ -16,8 +17,16 @@ def mode(**kw):
     ("facts", "expected"),
     [
         ({}, None),
-        ({"open_bag": False, "placed": 0, "contained": 0}, FailureMode.A),
+        ({"open_bag": False, "placed": 0, "contained": 0, "budget_exhausted": True}, FailureMode.A),
+        # Not opened with actions left: the tree stopped on its own, which no mode describes.
+        ({"open_bag": False, "placed": 0, "contained": 0}, None),
         ({"in_workspace": False, "contained": 0}, FailureMode.B),
+        # Out of the arms' reach (the workspace check refused primitive after primitive) is B
+        # too, even with the bag's centre still over the table and the budget spent.
+        (
+            {"open_bag": False, "placed": 0, "contained": 0, "out_of_reach": True, "budget_exhausted": True},
+            FailureMode.B,
+        ),
         ({"placed": 1, "contained": 1}, FailureMode.C),
         ({"placed": 2, "contained": 1}, FailureMode.D),
         ({"lifted": False, "contained": 0}, FailureMode.E),
@@ -39,7 +48,7 @@ def judged_run(backend):
         tree.tick()
         if tree.root.status.value in ("SUCCESS", "FAILURE"):
             break
-    return judge.verdict()
+    return judge.verdict(ctx.flags)
 
 
 def test_full_success_on_the_tree():
@@ -70,3 +79,11 @@ def test_bag_pushed_off_the_table_is_mode_b():
     backend.bag_in_workspace = lambda: False
     v = judged_run(backend)
     assert v.failure_mode is FailureMode.B and not v.success_n1
+
+
+def test_a_trial_cut_short_has_its_measures_so_far_and_no_failure_mode():
+    backend = TruthBackend(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0)
+    judge = Judge(backend, objects=2)
+    assert judge.verdict({"budget_exhausted": True}).failure_mode is FailureMode.A
+    cut = judge.verdict({"budget_exhausted": True}, ended=False)
+    assert cut.failure_mode is None and not cut.success_n1 and cut.to_dict()["failure_mode"] is None

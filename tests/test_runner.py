@@ -8,10 +8,11 @@ import threading
 import numpy as np
 import pytest
 
+from autobag_bt.judge import Judge
 from autobag_bt.loader import load_tree
 from autobag_bt.runlog import STEP_HOLD_S, VIDEO_FPS, RunLog
 from autobag_bt.runner import TrialRunner
-from tests.doubles import ScriptedBackend, bag_states, make_context
+from tests.doubles import ScriptedBackend, TruthBackend, bag_states, make_context
 
 TREE = "trees/autobag.yaml"
 OPEN = {"Rotate": "upward", "Dilate": "ready"}
@@ -176,6 +177,21 @@ def test_time_limit_halts_the_run(tmp_path):
     ctx.skills.close()
     assert result.status == "timeout"
     assert ctx.skills.records[0].outcome.status.value == "cancelled"
+
+
+def test_a_timed_out_trial_keeps_its_measures_so_far_and_no_failure_mode(tmp_path):
+    # Nothing in the trial ended it but the wall clock: "budget reached" (A) would be false.
+    backend = TruthBackend(bag_states(), "upward", transitions=OPEN, block=True)
+    ctx = make_context(backend, threaded=True)
+    judge = Judge(backend, objects=2)
+    runner = TrialRunner(
+        load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, time_limit=0.3, out=None, judge=judge
+    )
+    runner.run()
+    ctx.skills.close()
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert data["status"] == "timeout"
+    assert data["failure_mode"] is None and data["open_bag"] is False and data["success_n1"] is False
 
 
 def test_spent_budget_ends_as_gave_up_not_success(tmp_path):
