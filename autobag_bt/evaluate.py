@@ -13,6 +13,7 @@ interrupted sweep keeps what it measured.
 from __future__ import annotations
 
 import concurrent.futures
+import concurrent.futures.process
 import dataclasses
 import json
 import multiprocessing
@@ -21,7 +22,7 @@ import statistics
 import sys
 import time
 from collections import Counter
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -239,6 +240,7 @@ def evaluate(
     jobs: int = 2,
     out: Path,
     progress: Any = "stderr",
+    worker: Callable[[TrialConfig], dict[str, Any]] | None = None,
 ) -> Summary:
     """Run ``tiers x seeds`` trials of ``base``, ``jobs`` at a time.
 
@@ -251,6 +253,9 @@ def evaluate(
         progress: Stream for one line per finished trial; ``"stderr"`` is whatever
             ``sys.stderr`` is at the call (a default bound at import would keep writing to
             a stream that was since replaced and closed); ``None``: silent.
+        worker: What runs one trial and returns its ``result.json`` content (a
+            module-level function: worker processes import it; tests substitute one);
+            None: this module's ``_one``, looked up at the call.
 
     Returns:
         The summary (also written to ``out``).
@@ -261,6 +266,7 @@ def evaluate(
     tiers, seeds = list(tiers), list(seeds)  # each is walked more than once
     if progress == "stderr":
         progress = sys.stderr
+    worker = worker or _one
     configs = [
         dataclasses.replace(
             base,
@@ -302,7 +308,7 @@ def evaluate(
         for c in configs:
             t1 = time.time()
             try:
-                trial = _one(c)
+                trial = worker(c)
             except KeyboardInterrupt:  # Ctrl-C during a reset, before a runner could catch it
                 trial = {"status": "interrupted", "message": "Ctrl-C during the reset", "seed": c.seed}
                 trial.update(tier=c.backend_options.get("tier"), wall_s=round(time.time() - t1, 2))
@@ -314,10 +320,19 @@ def evaluate(
         return summary
     ctx = multiprocessing.get_context("spawn")  # fresh interpreter per worker: no inherited GL/physics state
     with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-        futures = [pool.submit(_one, c) for c in configs]
+        futures = {pool.submit(worker, c): c for c in configs}
         try:
             for fut in concurrent.futures.as_completed(futures):
-                record(fut.result())
+                try:
+                    trial = fut.result()
+                except concurrent.futures.process.BrokenProcessPool as e:
+                    # A worker died (a native crash, the OOM killer) and took the pool with
+                    # it: every trial still in it ends here. Each is recorded as an error, so
+                    # the summary says which seeds did not finish and the sweep ends cleanly.
+                    c = futures[fut]
+                    trial = {"status": "error", "seed": c.seed, "tier": c.backend_options.get("tier"), "wall_s": 0.0}
+                    trial["message"] = f"did not finish: a worker process died ({type(e).__name__}: {e})"
+                record(trial)
         except BaseException:
             for f in futures:
                 f.cancel()

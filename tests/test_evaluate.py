@@ -1,8 +1,11 @@
 """Reading how each primitive ended out of a run log."""
 
 import json
+import os
+from pathlib import Path
 
-from autobag_bt.evaluate import Summary, primitive_outcomes
+from autobag_bt.evaluate import Summary, evaluate, primitive_outcomes
+from autobag_bt.trial import TrialConfig
 
 
 def _action(kind, status):
@@ -59,3 +62,20 @@ def test_summary_counts_failures_in_no_mode_and_says_what_its_rates_count():
     md = s.markdown()
     assert "| 1/0/0/0/0 (+1 in no mode) | 1 |" in md
     assert "count over all trials" in md and "over the judged trials only" in md
+
+
+def die_on_seed_1(cfg):
+    """A worker that dies natively on seed 1 and returns a judged trial otherwise."""
+    if cfg.seed == 1:
+        os._exit(3)
+    judged = {"open_bag": False, "placed": 0, "contained": 0, "success_n1": False, "success_n2": False, "actions": 15}
+    return {"status": "failure", "seed": cfg.seed, "tier": cfg.backend_options.get("tier"), "wall_s": 0.1} | judged
+
+
+def test_a_worker_that_dies_ends_the_sweep_with_its_trials_recorded_as_errors(tmp_path):
+    base = TrialConfig(tree=Path("trees/autobag.yaml"), backend="scripted", perception="oracle")
+    summary = evaluate(base, tiers=[1], seeds=range(3), jobs=2, out=tmp_path, progress=None, worker=die_on_seed_1)
+    assert len(summary.trials) == 3  # none lost, none counted twice
+    died = [t for t in summary.trials if "worker process died" in t.get("message", "")]
+    assert 1 in {t["seed"] for t in died} and all(t["status"] == "error" for t in died)
+    assert json.loads((tmp_path / "summary.json").read_text())["rows"][0]["errors"] == len(died)
