@@ -49,7 +49,11 @@ class RecentreGuard(_ContextDecorator):
 
     The guard looks once per start of its child (not on every tick while the child
     runs). A failed Recenter is logged and the child runs anyway: the child's own grasp
-    selection works on wherever the bag is.
+    selection works on wherever the bag is. Recenter costs no budget, so a loop whose
+    child fails without acting (no grasp point once the opening is lost) would recentre
+    on every pass; after ``max_failed`` Recenters in a row that did not end done, with no
+    other primitive between them, the guard lets its child go on without another until
+    some other primitive has run.
     """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
@@ -68,6 +72,13 @@ class RecentreGuard(_ContextDecorator):
             maximum=0.7,
             unit="m",
             description="Recenter lift height.",
+        ),
+        "max_failed": ParamInfo(
+            int,
+            default_value=2,
+            minimum=1,
+            maximum=100,
+            description="Failed Recenters in a row (nothing else sent between) after which no other is tried.",
         ),
     }
 
@@ -88,6 +99,10 @@ class RecentreGuard(_ContextDecorator):
         if offset is None or offset <= self.get_input("max_offset"):
             self.feedback_message = "bag centred" if offset is not None else "no bag in view"
             return
+        failed = self.failed_recentres_in_a_row()
+        if failed >= self.get_input("max_failed"):
+            self.feedback_message = f"off centre by {offset * 100:.1f} cm, but {failed} Recenters in a row failed"
+            return
         try:
             point = grasping.bag_centre(seg)
         except grasping.NoGraspPointError as e:
@@ -99,6 +114,15 @@ class RecentreGuard(_ContextDecorator):
             Recenter(point=point, lift_height=self.get_input("lift_height")), node=self.name
         )
         self.recentred += 1
+
+    def failed_recentres_in_a_row(self) -> int:
+        """Recenters (by any guard) that did not end done since the last other primitive."""
+        n = 0
+        for r in reversed(self.ctx.skills.records):
+            if not isinstance(r.primitive, Recenter) or (r.outcome is not None and r.outcome.status.ok):
+                break
+            n += 1
+        return n
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
         """Run Recenter to its end first (RUNNING meanwhile), then tick the child."""

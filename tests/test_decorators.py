@@ -3,6 +3,7 @@
 import py_trees
 from py_trees.common import Status
 
+from autobag_bt.backend import OutcomeStatus
 from autobag_bt.decorators import ActionBudget, RecentreGuard
 from autobag_bt.leaves.actions import ShakeAction
 from tests import segmentations as S
@@ -30,6 +31,26 @@ def test_guard_recentres_an_off_centre_bag_first():
     assert backend.kinds() == ["Recenter", "Shake"]
     assert guard.status == Status.SUCCESS
     assert guard.recentred == 1
+
+
+def test_guard_stops_recentring_after_failed_recenters_with_nothing_between():
+    # The child fails without acting (as Rotate does once the opening is lost) and each
+    # Recenter faults: without the cap every pass of a loop above recentres again.
+    backend = ScriptedBackend(bag_states(), "off_centre", outcomes={"Recenter": [OutcomeStatus.FAULT] * 10})
+    guard = RecentreGuard(child=py_trees.behaviours.Failure())
+    tree, _ = setup(guard, backend)
+    for _ in range(6):
+        tree.tick()
+    assert backend.kinds() == ["Recenter", "Recenter"]
+    assert "2 Recenters in a row failed" in guard.feedback_message
+    # Another primitive in between earns the next Recenter its try.
+    shake = RecentreGuard(child=ShakeAction())
+    tree2, ctx2 = setup(shake, backend)
+    ctx2.skills.records.extend(tree.root.ctx.skills.records)
+    tree2.tick()
+    assert backend.kinds() == ["Recenter", "Recenter", "Shake"]
+    tree2.tick()
+    assert backend.kinds() == ["Recenter", "Recenter", "Shake", "Recenter", "Shake"]
 
 
 def test_guard_leaves_a_centred_bag_alone():
