@@ -298,36 +298,42 @@ def test_a_primitive_ends_with_the_bag_at_rest(backend):
         assert float(np.linalg.norm(backend.scene.velocities, axis=1).max()) < 0.01
 
 
-def test_thickness_is_a_backend_option_that_reaches_the_model():
-    for bad in ("thin", "0", "-5e-5", "inf"):
-        with pytest.raises(ValueError, match=f"thickness must be a thickness in m > 0, got '{bad}'"):
-            load_backend("mujoco", bag="train1", thickness=bad)
+@pytest.mark.parametrize(
+    ("option", "bads", "refusal", "value", "compiled", "ratio"),
+    [
+        # The membrane stiffness goes as the thickness (0.7x the default 5e-5 m) ...
+        (
+            "thickness",
+            ("thin", "0", "-5e-5", "inf"),
+            "thickness must be a thickness in m > 0",
+            3.5e-5,
+            "flex_stiffness",
+            0.7,
+        ),
+        # ... and the bending stiffness (E t^3) as Young's modulus (a quarter of 2e8 Pa).
+        (
+            "young",
+            ("stiff", "0", "-2e8", "nan"),
+            "young must be a Young's modulus in Pa > 0",
+            5e7,
+            "flex_bending",
+            0.25,
+        ),
+    ],
+)
+def test_film_options_reach_the_compiled_model(option, bads, refusal, value, compiled, ratio):
+    for bad in bads:
+        with pytest.raises(ValueError, match=f"{refusal}, got '{bad}'"):
+            load_backend("mujoco", bag="train1", **{option: bad})
     base = load_backend("mujoco", bag="train1", video_fps="0")
     b = None
     try:
-        b = load_backend("mujoco", bag="train1", thickness="3.5e-5", video_fps="0")
-        assert b.spec.thickness == 3.5e-5 and b.spec.handle_thickness is None
-        # The compiled membrane stiffness scales with the thickness (0.7x the default 5e-5 m).
-        k0, k = base.scene.model.flex_stiffness, b.scene.model.flex_stiffness
-        assert np.allclose(k, 0.7 * k0) and np.abs(k0).max() > 0
-    finally:
-        if b is not None:
-            b.close()
-        base.close()
-
-
-def test_young_is_a_backend_option_that_reaches_the_model():
-    for bad in ("stiff", "0", "-2e8", "nan"):
-        with pytest.raises(ValueError, match=f"young must be a Young's modulus in Pa > 0, got '{bad}'"):
-            load_backend("mujoco", bag="train1", young=bad)
-    base = load_backend("mujoco", bag="train1", video_fps="0")
-    b = None
-    try:
-        b = load_backend("mujoco", bag="train1", young="5e7", video_fps="0")
-        assert b.spec.young == 5e7 and b.spec.thickness == base.spec.thickness
-        # The compiled bending stiffness (E t^3) is a quarter of the default 2e8 Pa's.
-        k0, k = base.scene.model.flex_bending, b.scene.model.flex_bending
-        assert np.allclose(k, 0.25 * k0) and np.abs(k0).max() > 0
+        b = load_backend("mujoco", bag="train1", video_fps="0", **{option: str(value)})
+        assert getattr(b.spec, option) == value and b.spec.handle_thickness is None
+        for other in {"thickness", "young"} - {option}:
+            assert getattr(b.spec, other) == getattr(base.spec, other)
+        k0, k = getattr(base.scene.model, compiled), getattr(b.scene.model, compiled)
+        assert np.allclose(k, ratio * k0) and np.abs(k0).max() > 0
     finally:
         if b is not None:
             b.close()
