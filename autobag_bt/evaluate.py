@@ -146,7 +146,7 @@ class Summary:
                     "other_failures": other,
                     "errors": len(ts) - len(judged),
                     "actions": _mean_std([t["actions"] for t in judged]),
-                    "wall_s": _mean_std([t["wall_s"] for t in ts]),
+                    "wall_s": _mean_std([t["wall_s"] for t in ts if t.get("wall_s") is not None]),
                 }
             )
         return rows
@@ -299,23 +299,33 @@ def evaluate(
             print(
                 f"[{len(summary.trials)}/{len(configs)} {time.time() - t0:6.0f} s] tier {trial.get('tier')} "
                 f"seed {trial.get('seed')}: {trial.get('status')}, n>=1 {trial.get('success_n1')}, "
-                f"mode {trial.get('failure_mode')}, {trial.get('actions')} actions, {trial['wall_s']:.0f} s",
+                f"mode {trial.get('failure_mode')}, {trial.get('actions')} actions, {trial['wall_s'] or 0:.0f} s",
                 file=progress,
                 flush=True,
             )
+
+    def unfinished(c: TrialConfig, why: str, wall_s: float | None) -> dict[str, Any]:
+        """The record of a trial that ended before its runner could write a result."""
+        trial = {"status": "interrupted" if why.startswith("Ctrl-C") else "error", "message": why, "seed": c.seed}
+        trial.update(tier=c.backend_options.get("tier"), wall_s=wall_s)
+        if c.out is not None:  # what its log got to (a crashed worker's partial log.jsonl)
+            trial["primitives"] = primitive_outcomes(Path(c.out) / "log.jsonl")
+        return trial
+
+    def ends_sweep(trial: dict[str, Any]) -> bool:
+        # Ctrl-C or SIGTERM reached the trial: end the sweep (the summary on disk says so).
+        summary.interrupted = trial.get("status") == "interrupted"
+        record(trial)
+        return summary.interrupted
 
     if jobs <= 1:  # in this process, one after another
         for c in configs:
             t1 = time.time()
             try:
                 trial = worker(c)
-            except KeyboardInterrupt:  # Ctrl-C during a reset, before a runner could catch it
-                trial = {"status": "interrupted", "message": "Ctrl-C during the reset", "seed": c.seed}
-                trial.update(tier=c.backend_options.get("tier"), wall_s=round(time.time() - t1, 2))
-            # The runner caught Ctrl-C or SIGTERM: end the sweep (the summary on disk says so).
-            summary.interrupted = trial.get("status") == "interrupted"
-            record(trial)
-            if summary.interrupted:
+            except KeyboardInterrupt:  # before a runner could catch it (loading the backend)
+                trial = unfinished(c, "Ctrl-C before the trial could run", round(time.time() - t1, 2))
+            if ends_sweep(trial):
                 break
         return summary
     ctx = multiprocessing.get_context("spawn")  # fresh interpreter per worker: no inherited GL/physics state
@@ -327,14 +337,15 @@ def evaluate(
                     trial = fut.result()
                 except concurrent.futures.process.BrokenProcessPool as e:
                     # A worker died (a native crash, the OOM killer) and took the pool with
-                    # it: every trial still in it ends here. Each is recorded as an error, so
-                    # the summary says which seeds did not finish and the sweep ends cleanly.
-                    c = futures[fut]
-                    trial = {"status": "error", "seed": c.seed, "tier": c.backend_options.get("tier"), "wall_s": 0.0}
-                    trial["message"] = f"did not finish: a worker process died ({type(e).__name__}: {e})"
-                record(trial)
-        except BaseException:
+                    # it: every trial still in it ends here. Each is recorded as an error (its
+                    # wall time unknown), so the summary says which seeds did not finish.
+                    trial = unfinished(futures[fut], f"did not finish: a worker process died ({e})", None)
+                if ends_sweep(trial):
+                    break
+        except KeyboardInterrupt:  # Ctrl-C in this process; the workers got it too and stop
+            summary.interrupted = True
+            summary.write(out)
+        finally:
             for f in futures:
                 f.cancel()
-            raise
     return summary

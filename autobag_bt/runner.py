@@ -91,7 +91,7 @@ def _safely(step: Callable[[], object]) -> None:
         print(f"autobag-bt: clean-up step failed: {type(e).__name__}: {e}", file=sys.stderr)
 
 
-def _raise_keyboard_interrupt_on_sigterm() -> Callable[[], None]:
+def sigterm_as_keyboard_interrupt() -> Callable[[], None]:
     """Treat SIGTERM like Ctrl-C while a run is in progress; return the undo."""
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
@@ -151,7 +151,7 @@ class TrialRunner:
         """
         t0 = time.time()
         status, message = "error", "did not start"
-        restore = _raise_keyboard_interrupt_on_sigterm()
+        restore = sigterm_as_keyboard_interrupt()
         try:
             self.tree.setup(timeout=15.0, context=self.context)
             if self.log is not None:

@@ -15,7 +15,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from autobag_bt.runner import RunResult
+from autobag_bt.runner import RunResult, sigterm_as_keyboard_interrupt
 
 
 class TrialSetupError(ValueError):
@@ -65,6 +65,34 @@ def objects_to_insert(root: Any) -> int:
     return max(counts, default=PAPER.protocol.objects)
 
 
+def _no_trial(backend: Any, out: Path, extra: dict[str, Any], error: BaseException) -> RunResult:
+    """Write and return the result of a trial whose reset failed or was interrupted.
+
+    No trial ran: a backend that judges gets the paper's measures as unknown (null), and
+    what it knows of the attempt (the tier check of its last state) is kept.
+    """
+    from autobag_bt.judge import VERDICT_FIELDS, GroundTruth
+    from autobag_bt.runlog import RunLog
+
+    if isinstance(backend, GroundTruth):
+        extra.update(dict.fromkeys(VERDICT_FIELDS))
+    try:
+        check = getattr(backend, "trial_info", dict)().get("tier_check")
+    except Exception:  # the result must still be written
+        check = None
+    if check is not None:
+        extra["tier_check"] = check
+    if isinstance(error, KeyboardInterrupt):
+        status, why = "interrupted", "Ctrl-C or SIGTERM during the reset: no trial ran"
+    else:
+        status, why = "error", f"reset failed: {type(error).__name__}: {error}"
+    log = RunLog(out, images=False)
+    result = RunResult(status, 0, 0, 0, 0.0, message=why, extra=extra)
+    log.write_json("result.json", result.to_dict())
+    log.close()
+    return result
+
+
 def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[RunResult, Path]:
     """Run one trial and write its run directory.
 
@@ -80,7 +108,7 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
     """
     from autobag_bt.backend import UnknownBackendError, load_backend
     from autobag_bt.context import Context
-    from autobag_bt.judge import VERDICT_FIELDS, GroundTruth, Judge
+    from autobag_bt.judge import GroundTruth, Judge
     from autobag_bt.loader import TreeFileError, load_tree
     from autobag_bt.perception import PerceptionService, load_model
     from autobag_bt.runlog import RunLog
@@ -119,24 +147,13 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
         **options,
     }
     try:
+        restore = sigterm_as_keyboard_interrupt()  # SIGTERM during a reset: as Ctrl-C
         try:
             backend.reset(seed=cfg.seed)
         except (Exception, KeyboardInterrupt) as e:  # e.g. no state of the requested tier for this seed
-            # No trial ran: the paper's measures are unknown (null), and what the backend
-            # knows of the attempt (the tier check of its last state) is kept.
-            extra.update(dict.fromkeys(VERDICT_FIELDS))
-            info = getattr(backend, "trial_info", dict)()
-            if info.get("tier_check") is not None:
-                extra["tier_check"] = info["tier_check"]
-            interrupted = isinstance(e, KeyboardInterrupt)
-            why = "Ctrl-C during the reset" if interrupted else f"reset failed: {type(e).__name__}: {e}"
-            log = RunLog(out, images=False)
-            result = RunResult("interrupted" if interrupted else "error", 0, 0, 0, 0.0, message=why, extra=extra)
-            log.write_json("result.json", result.to_dict())
-            log.close()
-            if interrupted:
-                raise
-            return result, out
+            return _no_trial(backend, out, extra, e), out
+        finally:
+            restore()
         extra.update(getattr(backend, "trial_info", dict)())  # what the backend knows of this trial
         ctx = Context(
             backend=backend, perception=PerceptionService(model), skills=skills, rng=np.random.default_rng(cfg.seed)

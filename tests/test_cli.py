@@ -211,6 +211,9 @@ def test_run_whose_reset_fails_exits_3_and_says_why(tmp_path, monkeypatch, capsy
         def reset(self, seed=None, tier=None):
             raise RuntimeError("no tier-3 state in 8 attempts for seed 0")
 
+        def trial_info(self):
+            return {"tier": None, "tier_check": {"requested": 3, "attempts": 8, "tier": 1}}
+
     monkeypatch.setattr(
         backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: NoState(bag_states(), "upward"))}
     )
@@ -223,6 +226,7 @@ def test_run_whose_reset_fails_exits_3_and_says_why(tmp_path, monkeypatch, capsy
     for key in ("open_bag", "placed", "contained", "success_n1", "success_n2", "failure_mode"):
         assert key in result and result[key] is None
     assert result["actions"] == 0
+    assert result["tier_check"] == {"requested": 3, "attempts": 8, "tier": 1}  # what the reset made last
     assert "could not run" in capsys.readouterr().err
 
 
@@ -235,10 +239,10 @@ def test_ctrl_c_during_the_reset_leaves_a_result_and_stops(tmp_path, monkeypatch
         backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: Slow(bag_states(), "upward"))}
     )
     out = tmp_path / "run"
-    with pytest.raises(KeyboardInterrupt):
-        main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+    rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+    assert rc == 1  # as a Ctrl-C during the run: a result, no traceback
     result = json.loads((out / "result.json").read_text())
-    assert result["status"] == "interrupted" and result["failure_mode"] is None
+    assert result["status"] == "interrupted" and result["failure_mode"] is None and result["open_bag"] is None
 
 
 def test_evaluate_one_at_a_time_stops_at_an_interrupted_trial(tmp_path, scripted_backend, monkeypatch, capsys):
@@ -261,6 +265,25 @@ def test_evaluate_one_at_a_time_stops_at_an_interrupted_trial(tmp_path, scripted
     assert summary["interrupted"] is True and len(summary["trials"]) == 2
     assert "interrupted after 2 of 4 trials" in capsys.readouterr().err
     assert "2/4 trials, interrupted" in (tmp_path / "eval" / "summary.md").read_text()
+
+
+def test_evaluate_stops_when_ctrl_c_comes_before_a_trial_could_run(tmp_path, scripted_backend, monkeypatch):
+    import autobag_bt.evaluate as ev
+
+    real = ev._one
+
+    def one(cfg):
+        if cfg.seed == 1:
+            raise KeyboardInterrupt  # e.g. while the backend loads
+        return real(cfg)
+
+    monkeypatch.setattr(ev, "_one", one)
+    args = ["evaluate", TREE, "--backend", "scripted", "--perception", "oracle", "--tiers", "1", "--seeds", "3"]
+    assert main([*args, "--jobs", "1", "--out", str(tmp_path / "eval")]) == 1
+    summary = json.loads((tmp_path / "eval" / "summary.json").read_text())
+    assert summary["interrupted"] is True and [t["seed"] for t in summary["trials"]] == [0, 1]
+    assert summary["trials"][1]["status"] == "interrupted"
+    assert summary["trials"][1]["message"] == "Ctrl-C before the trial could run"
 
 
 def test_a_one_object_tree_is_judged_on_one_object(tmp_path, scripted_backend):

@@ -79,3 +79,17 @@ def test_a_worker_that_dies_ends_the_sweep_with_its_trials_recorded_as_errors(tm
     died = [t for t in summary.trials if "worker process died" in t.get("message", "")]
     assert 1 in {t["seed"] for t in died} and all(t["status"] == "error" for t in died)
     assert json.loads((tmp_path / "summary.json").read_text())["rows"][0]["errors"] == len(died)
+
+
+def interrupted_on_seed_0(cfg):
+    """A worker whose trial on seed 0 was interrupted (Ctrl-C reached its runner)."""
+    trial = die_on_seed_1(cfg) if cfg.seed else {"seed": 0, "tier": 1, "wall_s": 0.1}
+    return trial | {"status": "interrupted"} if cfg.seed == 0 else trial
+
+
+def test_a_trial_interrupted_in_a_worker_ends_the_sweep(tmp_path):
+    base = TrialConfig(tree=Path("trees/autobag.yaml"), backend="scripted", perception="oracle")
+    seeds = [*range(2, 12), 0, 41]  # seed 0 last but one: nothing is recorded after it
+    s = evaluate(base, tiers=[1], seeds=seeds, jobs=2, out=tmp_path, progress=None, worker=interrupted_on_seed_0)
+    assert s.interrupted and s.trials[-1]["seed"] == 0
+    assert json.loads((tmp_path / "summary.json").read_text())["interrupted"] is True

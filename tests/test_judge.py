@@ -82,8 +82,12 @@ def test_bag_pushed_off_the_table_is_mode_b():
 
 
 def test_a_trial_cut_short_has_its_measures_so_far_and_no_failure_mode():
-    backend = TruthBackend(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0)
+    # Cut short after the lift of a bag that kept one of two objects: D had it ended so.
+    backend = TruthBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"}, contained=1)
+    ended = judged_run(backend)
+    assert ended.failure_mode is FailureMode.D
     judge = Judge(backend, objects=2)
-    assert judge.verdict({"budget_exhausted": True}).failure_mode is FailureMode.A
-    cut = judge.verdict({"budget_exhausted": True}, ended=False)
-    assert cut.failure_mode is None and not cut.success_n1 and cut.to_dict()["failure_mode"] is None
+    judge.open_bag, judge.placed, judge.contained, judge.lifted, judge.actions = True, 2, 1, True, 7
+    cut = judge.verdict({}, ended=False)
+    assert cut.failure_mode is None and cut.to_dict()["failure_mode"] is None
+    assert cut.open_bag and cut.placed == 2 and cut.contained == 1 and cut.success_n1 and cut.actions == 7

@@ -194,6 +194,26 @@ def test_a_timed_out_trial_keeps_its_measures_so_far_and_no_failure_mode(tmp_pat
     assert data["failure_mode"] is None and data["open_bag"] is False and data["success_n1"] is False
 
 
+def test_an_interrupted_trial_has_no_failure_mode(tmp_path):
+    class CtrlC(TruthBackend):
+        pressed = False
+
+        def observe(self, **kw):
+            if self.frames >= 3 and not self.pressed:  # Ctrl-C arrives once, a few frames in
+                self.pressed = True
+                raise KeyboardInterrupt
+            return super().observe(**kw)
+
+    backend = CtrlC(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0)
+    ctx = make_context(backend)
+    runner = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None, judge=Judge(backend, 2))
+    result = runner.run()
+    ctx.skills.close()
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert result.status == "interrupted" and data["status"] == "interrupted"
+    assert data["failure_mode"] is None and data["open_bag"] is False
+
+
 def test_spent_budget_ends_as_gave_up_not_success(tmp_path):
     backend = ScriptedBackend(
         bag_states(), "flat", transitions={"Shake": "flat", "Compress": "flat", "Flip": "sideways"}
