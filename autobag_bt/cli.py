@@ -1,8 +1,10 @@
 """``autobag-bt``: validate, draw, run and list behaviour trees.
 
-Exit codes: 0 ok (for ``run``: the tree ended in SUCCESS), 1 run failure (the tree ended
-in FAILURE, was interrupted, timed out or the backend failed), 2 bad input (a tree file
-error, an unknown backend or perception model, a bad option).
+Exit codes: 0 ok (for ``run``: the tree ended in SUCCESS; for ``evaluate``: every trial
+was judged), 1 run failure (the tree ended in FAILURE, was interrupted, timed out or the
+backend failed; a sweep with a trial not judged or stopped by Ctrl-C), 2 bad input (a
+tree file error, an unknown backend or perception model, a bad option), 3 no trial ran
+(``run``: the reset failed or something crashed).
 """
 
 from __future__ import annotations
@@ -170,7 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="autobag-bt",
         description="AutoBag (Chen et al., ICRA 2023) as a py_trees behaviour tree.",
-        epilog="Exit codes: 0 ok, 1 run failure, 2 bad input.",
+        epilog="Exit codes: 0 ok, 1 run failure, 2 bad input, 3 no trial ran (run).",
     )
     p.add_argument("--version", action="version", version=f"autobag-bt {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import concurrent.futures
 import concurrent.futures.process
+import contextlib
 import dataclasses
 import json
 import multiprocessing
 import os
+import signal
 import statistics
 import sys
 import time
@@ -225,6 +227,13 @@ class Summary:
         )
 
 
+def _interrupt_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """Pass Ctrl-C on to the workers (a terminal sends it to them too; ``kill -INT`` does not)."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(OSError, AttributeError):  # already gone
+            os.kill(proc.pid, signal.SIGINT)
+
+
 def _write_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file, so a crash never leaves half a file."""
     tmp = path.with_name(path.name + ".tmp")
@@ -329,23 +338,52 @@ def evaluate(
                 break
         return summary
     ctx = multiprocessing.get_context("spawn")  # fresh interpreter per worker: no inherited GL/physics state
+    pending = iter(configs)
     with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-        futures = {pool.submit(worker, c): c for c in configs}
-        try:
-            for fut in concurrent.futures.as_completed(futures):
+        # At most ``jobs`` trials are in the pool at a time: a queued one could not be
+        # cancelled, and after Ctrl-C each worker would go on to run it to its end.
+        running: dict[concurrent.futures.Future[dict[str, Any]], TrialConfig] = {}
+
+        broken = False
+
+        def submit_next() -> None:
+            nonlocal broken
+            c = None if summary.interrupted or broken else next(pending, None)
+            if c is None:
+                return
+            try:
+                running[pool.submit(worker, c)] = c
+            except concurrent.futures.process.BrokenProcessPool:  # broke since the last result
+                broken = True
+                record(unfinished(c, "not run: a worker process died and the pool with it", None))
+
+        for _ in range(jobs):
+            submit_next()
+        while running:
+            try:
+                done, _ = concurrent.futures.wait(running, return_when=concurrent.futures.FIRST_COMPLETED)
+            except KeyboardInterrupt:  # Ctrl-C in this process: the workers' trials end as interrupted
+                if summary.interrupted:  # a second Ctrl-C: stop waiting for them
+                    raise
+                summary.interrupted = True
+                summary.write(out)
+                _interrupt_workers(pool)
+                continue  # record the trials in flight as they end; submit nothing more
+            for fut in done:
+                c = running.pop(fut)
                 try:
                     trial = fut.result()
                 except concurrent.futures.process.BrokenProcessPool as e:
                     # A worker died (a native crash, the OOM killer) and took the pool with
-                    # it: every trial still in it ends here. Each is recorded as an error (its
-                    # wall time unknown), so the summary says which seeds did not finish.
-                    trial = unfinished(futures[fut], f"did not finish: a worker process died ({e})", None)
-                if ends_sweep(trial):
-                    break
-        except KeyboardInterrupt:  # Ctrl-C in this process; the workers got it too and stop
-            summary.interrupted = True
-            summary.write(out)
-        finally:
-            for f in futures:
-                f.cancel()
+                    # it: every trial in it ends here. Each is recorded as an error (its wall
+                    # time unknown), so the summary says which seeds did not finish.
+                    broken = True
+                    trial = unfinished(c, f"did not finish: a worker process died ({e})", None)
+                # Ctrl-C or SIGTERM reached this trial: end the sweep once those in flight end.
+                summary.interrupted = summary.interrupted or trial.get("status") == "interrupted"
+                record(trial)
+                submit_next()
+        if broken:  # the rest never started: recorded too, so no seed goes missing
+            for c in pending:
+                record(unfinished(c, "not run: a worker process died and the pool with it", None))
     return summary

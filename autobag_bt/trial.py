@@ -86,10 +86,15 @@ def _no_trial(backend: Any, out: Path, extra: dict[str, Any], error: BaseExcepti
         status, why = "interrupted", "Ctrl-C or SIGTERM during the reset: no trial ran"
     else:
         status, why = "error", f"reset failed: {type(error).__name__}: {error}"
-    log = RunLog(out, images=False)
     result = RunResult(status, 0, 0, 0, 0.0, message=why, extra=extra)
-    log.write_json("result.json", result.to_dict())
-    log.close()
+    try:
+        log = RunLog(out, images=False)
+        log.write_json("result.json", result.to_dict())
+        log.close()
+    except Exception:
+        if isinstance(error, KeyboardInterrupt):  # an unwritable run directory must not hide the Ctrl-C
+            raise error from None
+        raise
     return result
 
 
@@ -147,13 +152,16 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
         **options,
     }
     try:
+        failed: BaseException | None = None
         restore = sigterm_as_keyboard_interrupt()  # SIGTERM during a reset: as Ctrl-C
         try:
             backend.reset(seed=cfg.seed)
         except (Exception, KeyboardInterrupt) as e:  # e.g. no state of the requested tier for this seed
-            return _no_trial(backend, out, extra, e), out
+            failed = e
         finally:
             restore()
+        if failed is not None:
+            return _no_trial(backend, out, extra, failed), out
         extra.update(getattr(backend, "trial_info", dict)())  # what the backend knows of this trial
         ctx = Context(
             backend=backend, perception=PerceptionService(model), skills=skills, rng=np.random.default_rng(cfg.seed)

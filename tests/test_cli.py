@@ -267,6 +267,53 @@ def test_evaluate_one_at_a_time_stops_at_an_interrupted_trial(tmp_path, scripted
     assert "2/4 trials, interrupted" in (tmp_path / "eval" / "summary.md").read_text()
 
 
+def test_sigterm_during_the_reset_is_an_interrupted_result_and_the_handler_is_put_back(tmp_path, monkeypatch):
+    import os
+    import signal
+
+    class Killed(TruthBackend):
+        def reset(self, seed=None, tier=None):
+            os.kill(os.getpid(), signal.SIGTERM)  # as `kill PID` while the bag settles
+            raise AssertionError("SIGTERM did not interrupt the reset")
+
+    monkeypatch.setattr(
+        backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: Killed(bag_states(), "upward"))}
+    )
+
+    def unconverted(signum, frame):  # what SIGTERM does unless the trial turns it into Ctrl-C
+        raise RuntimeError("SIGTERM reached the default handling")
+
+    before = signal.signal(signal.SIGTERM, unconverted)  # never the default: that would end pytest
+    try:
+        out = tmp_path / "run"
+        rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+        assert rc == 1 and signal.getsignal(signal.SIGTERM) is unconverted  # put back after the reset
+        assert json.loads((out / "result.json").read_text())["status"] == "interrupted"
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
+def test_a_failed_reset_of_a_backend_that_cannot_judge_writes_no_measures(tmp_path, monkeypatch):
+    from tests.doubles import ScriptedBackend
+
+    class NoJudge(ScriptedBackend):
+        def reset(self, seed=None, tier=None):
+            raise RuntimeError("camera not found")
+
+        def trial_info(self):
+            raise RuntimeError("no trial info either")  # must not stop result.json being written
+
+    monkeypatch.setattr(
+        backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: NoJudge(bag_states(), "upward"))}
+    )
+    out = tmp_path / "run"
+    rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+    assert rc == 3
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "error" and "camera not found" in result["message"]
+    assert "open_bag" not in result and "failure_mode" not in result and "tier_check" not in result
+
+
 def test_evaluate_stops_when_ctrl_c_comes_before_a_trial_could_run(tmp_path, scripted_backend, monkeypatch):
     import autobag_bt.evaluate as ev
 

@@ -1,7 +1,9 @@
 """Reading how each primitive ended out of a run log."""
 
+import io
 import json
 import os
+import time
 from pathlib import Path
 
 from autobag_bt.evaluate import Summary, evaluate, primitive_outcomes
@@ -66,7 +68,9 @@ def test_summary_counts_failures_in_no_mode_and_says_what_its_rates_count():
 
 def die_on_seed_1(cfg):
     """A worker that dies natively on seed 1 and returns a judged trial otherwise."""
-    if cfg.seed == 1:
+    if cfg.seed == 1:  # one action logged, then a native crash
+        Path(cfg.out).mkdir(parents=True, exist_ok=True)
+        (Path(cfg.out) / "log.jsonl").write_text(_action("Shake", "done") + "\n")
         os._exit(3)
     judged = {"open_bag": False, "placed": 0, "contained": 0, "success_n1": False, "success_n2": False, "actions": 15}
     return {"status": "failure", "seed": cfg.seed, "tier": cfg.backend_options.get("tier"), "wall_s": 0.1} | judged
@@ -74,22 +78,38 @@ def die_on_seed_1(cfg):
 
 def test_a_worker_that_dies_ends_the_sweep_with_its_trials_recorded_as_errors(tmp_path):
     base = TrialConfig(tree=Path("trees/autobag.yaml"), backend="scripted", perception="oracle")
-    summary = evaluate(base, tiers=[1], seeds=range(3), jobs=2, out=tmp_path, progress=None, worker=die_on_seed_1)
-    assert len(summary.trials) == 3  # none lost, none counted twice
+    lines = io.StringIO()
+    summary = evaluate(base, tiers=[1], seeds=range(4), jobs=2, out=tmp_path, progress=lines, worker=die_on_seed_1)
+    assert sorted(t["seed"] for t in summary.trials) == [0, 1, 2, 3]  # none lost, none counted twice
     died = [t for t in summary.trials if "worker process died" in t.get("message", "")]
+    # Seed 1's worker died; the others finished or went down with the pool (timing decides).
     assert 1 in {t["seed"] for t in died} and all(t["status"] == "error" for t in died)
+    (crashed,) = [t for t in died if t["seed"] == 1]
+    assert crashed["wall_s"] is None and crashed["primitives"] == {"Shake": {"done": 1}}  # its partial log
     assert json.loads((tmp_path / "summary.json").read_text())["rows"][0]["errors"] == len(died)
+    assert "seed 1: error" in lines.getvalue()
 
 
 def interrupted_on_seed_0(cfg):
-    """A worker whose trial on seed 0 was interrupted (Ctrl-C reached its runner)."""
-    trial = die_on_seed_1(cfg) if cfg.seed else {"seed": 0, "tier": 1, "wall_s": 0.1}
-    return trial | {"status": "interrupted"} if cfg.seed == 0 else trial
+    """A worker that marks each trial it starts; seed 0's is interrupted at once, the others end 0.3 s after it."""
+    Path(cfg.out).mkdir(parents=True, exist_ok=True)
+    (Path(cfg.out) / "started").write_text("")
+    if cfg.seed == 0:
+        return {"status": "interrupted", "seed": 0, "tier": 1, "wall_s": 0.0}
+    first = Path(cfg.out).parent / "seed000" / "started"
+    for _ in range(200):  # end after seed 0 has ended (worker start-up times differ)
+        if first.exists():
+            break
+        time.sleep(0.05)
+    time.sleep(0.3)
+    return die_on_seed_1(cfg) if cfg.seed != 1 else {"status": "failure", "seed": 1, "tier": 1, "wall_s": 0.3}
 
 
-def test_a_trial_interrupted_in_a_worker_ends_the_sweep(tmp_path):
+def test_a_trial_interrupted_in_a_worker_ends_the_sweep_after_those_in_flight(tmp_path):
     base = TrialConfig(tree=Path("trees/autobag.yaml"), backend="scripted", perception="oracle")
-    seeds = [*range(2, 12), 0, 41]  # seed 0 last but one: nothing is recorded after it
-    s = evaluate(base, tiers=[1], seeds=seeds, jobs=2, out=tmp_path, progress=None, worker=interrupted_on_seed_0)
-    assert s.interrupted and s.trials[-1]["seed"] == 0
+    s = evaluate(base, tiers=[1], seeds=range(6), jobs=2, out=tmp_path, progress=None, worker=interrupted_on_seed_0)
+    assert s.interrupted
+    assert sorted(t["seed"] for t in s.trials) == [0, 1]  # seed 1 was in flight and is recorded
+    started = sorted(int(p.parent.name[4:]) for p in tmp_path.glob("tier1/seed*/started"))
+    assert started == [0, 1]  # nothing was queued behind them to run on after the interruption
     assert json.loads((tmp_path / "summary.json").read_text())["interrupted"] is True
