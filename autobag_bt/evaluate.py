@@ -14,12 +14,10 @@ from __future__ import annotations
 
 import concurrent.futures
 import concurrent.futures.process
-import contextlib
 import dataclasses
 import json
 import multiprocessing
 import os
-import signal
 import statistics
 import sys
 import time
@@ -68,6 +66,8 @@ def _one(cfg: TrialConfig) -> dict[str, Any]:
         raise
     except Exception as e:  # a crashed trial is a data point, not the end of the sweep
         out = {"status": "error", "message": f"{type(e).__name__}: {e}"}
+    except KeyboardInterrupt:  # Ctrl-C outside the runner (loading, closing): the sweep ends
+        out = {"status": "interrupted", "message": "Ctrl-C outside the trial's run"}
     out.setdefault("tier", cfg.backend_options.get("tier"))
     out.setdefault("seed", cfg.seed)
     if cfg.out is not None:
@@ -227,13 +227,6 @@ class Summary:
         )
 
 
-def _interrupt_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
-    """Pass Ctrl-C on to the workers (a terminal sends it to them too; ``kill -INT`` does not)."""
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
-        with contextlib.suppress(OSError, AttributeError):  # already gone
-            os.kill(proc.pid, signal.SIGINT)
-
-
 def _write_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file, so a crash never leaves half a file."""
     tmp = path.with_name(path.name + ".tmp")
@@ -365,14 +358,16 @@ def evaluate(
             except KeyboardInterrupt:  # Ctrl-C in this process: the workers' trials end as interrupted
                 if summary.interrupted:  # a second Ctrl-C: stop waiting for them
                     raise
+                # A terminal sends Ctrl-C to the workers too: their trials end as interrupted.
                 summary.interrupted = True
                 summary.write(out)
-                _interrupt_workers(pool)
                 continue  # record the trials in flight as they end; submit nothing more
             for fut in done:
                 c = running.pop(fut)
                 try:
                     trial = fut.result()
+                except KeyboardInterrupt:  # raised in the worker and passed back
+                    trial = unfinished(c, "Ctrl-C in the worker", None)
                 except concurrent.futures.process.BrokenProcessPool as e:
                     # A worker died (a native crash, the OOM killer) and took the pool with
                     # it: every trial in it ends here. Each is recorded as an error (its wall

@@ -84,11 +84,17 @@ def _metrics_fields(m: BagMetrics) -> dict[str, Any]:
 
 
 def _safely(step: Callable[[], object]) -> None:
-    """Run a clean-up step; report, but do not raise, its failure (the next steps must run)."""
+    """Run a clean-up step; report, but do not raise, its failure (the next steps must run).
+
+    A second Ctrl-C during clean-up (people press it twice) cuts only that step short: the
+    robot was already told to stop, and ``result.json`` must still be written.
+    """
     try:
         step()
     except Exception as e:  # noqa: BLE001 - clean-up must go on
         print(f"autobag-bt: clean-up step failed: {type(e).__name__}: {e}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("autobag-bt: Ctrl-C again: a clean-up step cut short, the result is still written", file=sys.stderr)
 
 
 def sigterm_as_keyboard_interrupt() -> Callable[[], None]:

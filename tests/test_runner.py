@@ -214,6 +214,31 @@ def test_an_interrupted_trial_has_no_failure_mode(tmp_path):
     assert data["failure_mode"] is None and data["open_bag"] is False
 
 
+def test_a_second_ctrl_c_during_clean_up_still_leaves_a_result(tmp_path, capsys):
+    class TwiceCtrlC(TruthBackend):
+        pressed = 0
+
+        def observe(self, **kw):
+            if self.frames >= 3 and not self.pressed:  # the first Ctrl-C
+                self.pressed = 1
+                raise KeyboardInterrupt
+            return super().observe(**kw)
+
+        def stop(self):
+            super().stop()
+            if self.pressed == 1:  # the second, while the robot is being stopped
+                self.pressed = 2
+                raise KeyboardInterrupt
+
+    backend = TwiceCtrlC(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0)
+    ctx = make_context(backend)
+    result = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
+    ctx.skills.close()
+    assert result.status == "interrupted" and backend.pressed == 2 and backend.stopped >= 1
+    assert json.loads((tmp_path / "result.json").read_text())["status"] == "interrupted"
+    assert "Ctrl-C again" in capsys.readouterr().err
+
+
 def test_spent_budget_ends_as_gave_up_not_success(tmp_path):
     backend = ScriptedBackend(
         bag_states(), "flat", transitions={"Shake": "flat", "Compress": "flat", "Flip": "sideways"}
