@@ -204,6 +204,14 @@ def test_evaluate_reports_progress_on_the_stderr_of_the_call(tmp_path, scripted_
     assert "tier 1 seed 0" in lines[0] and "tier 1 seed 1" in lines[1]
 
 
+def _run_on(backend, tmp_path, monkeypatch):
+    """``autobag-bt run`` of the tree on ``backend`` (registered as "scripted"): exit code and result.json."""
+    monkeypatch.setattr(backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: backend)})
+    out = tmp_path / "run"
+    rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+    return rc, json.loads((out / "result.json").read_text())
+
+
 def test_run_whose_reset_fails_exits_3_and_says_why(tmp_path, monkeypatch, capsys):
     # A seed with no state of its tier (the sim's TierMismatchError): no trial ran, which
     # is not a trial that failed; `make run` must not pass it off as one.
@@ -214,13 +222,8 @@ def test_run_whose_reset_fails_exits_3_and_says_why(tmp_path, monkeypatch, capsy
         def trial_info(self):
             return {"tier": None, "tier_check": {"requested": 3, "attempts": 8, "tier": 1}}
 
-    monkeypatch.setattr(
-        backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: NoState(bag_states(), "upward"))}
-    )
-    out = tmp_path / "run"
-    rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+    rc, result = _run_on(NoState(bag_states(), "upward"), tmp_path, monkeypatch)
     assert rc == 3
-    result = json.loads((out / "result.json").read_text())
     assert result["status"] == "error" and "no tier-3 state" in result["message"]
     # The paper's measures are there, unknown: no trial ran to judge.
     for key in ("open_bag", "placed", "contained", "success_n1", "success_n2", "failure_mode"):
@@ -235,13 +238,8 @@ def test_ctrl_c_during_the_reset_leaves_a_result_and_stops(tmp_path, monkeypatch
         def reset(self, seed=None, tier=None):
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(
-        backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: Slow(bag_states(), "upward"))}
-    )
-    out = tmp_path / "run"
-    rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+    rc, result = _run_on(Slow(bag_states(), "upward"), tmp_path, monkeypatch)
     assert rc == 1  # as a Ctrl-C during the run: a result, no traceback
-    result = json.loads((out / "result.json").read_text())
     assert result["status"] == "interrupted" and result["failure_mode"] is None and result["open_bag"] is None
 
 
@@ -276,19 +274,14 @@ def test_sigterm_during_the_reset_is_an_interrupted_result_and_the_handler_is_pu
             os.kill(os.getpid(), signal.SIGTERM)  # as `kill PID` while the bag settles
             raise AssertionError("SIGTERM did not interrupt the reset")
 
-    monkeypatch.setattr(
-        backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: Killed(bag_states(), "upward"))}
-    )
-
     def unconverted(signum, frame):  # what SIGTERM does unless the trial turns it into Ctrl-C
         raise RuntimeError("SIGTERM reached the default handling")
 
     before = signal.signal(signal.SIGTERM, unconverted)  # never the default: that would end pytest
     try:
-        out = tmp_path / "run"
-        rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+        rc, result = _run_on(Killed(bag_states(), "upward"), tmp_path, monkeypatch)
         assert rc == 1 and signal.getsignal(signal.SIGTERM) is unconverted  # put back after the reset
-        assert json.loads((out / "result.json").read_text())["status"] == "interrupted"
+        assert result["status"] == "interrupted"
     finally:
         signal.signal(signal.SIGTERM, before)
 
@@ -303,13 +296,8 @@ def test_a_failed_reset_of_a_backend_that_cannot_judge_writes_no_measures(tmp_pa
         def trial_info(self):
             raise RuntimeError("no trial info either")  # must not stop result.json being written
 
-    monkeypatch.setattr(
-        backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: NoJudge(bag_states(), "upward"))}
-    )
-    out = tmp_path / "run"
-    rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
+    rc, result = _run_on(NoJudge(bag_states(), "upward"), tmp_path, monkeypatch)
     assert rc == 3
-    result = json.loads((out / "result.json").read_text())
     assert result["status"] == "error" and "camera not found" in result["message"]
     assert "open_bag" not in result and "failure_mode" not in result and "tier_check" not in result
 
