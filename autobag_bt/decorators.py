@@ -11,7 +11,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, ClassVar
 
 import py_trees
@@ -23,7 +23,17 @@ from autobag_bt.leaves.base import UsesContext
 from autobag_bt.nodes import NodeKind, ParamInfo, register_node
 from autobag_bt.params import PAPER
 from autobag_bt.primitives import Primitive, Recenter
-from autobag_bt.skills import SkillHandle
+from autobag_bt.skills import ActionRecord, SkillHandle
+
+
+def _in_a_row(records: Sequence[ActionRecord], like: Callable[[ActionRecord], bool]) -> int:
+    """How many of the last ``records`` in a row are ``like`` (0 if the last one is not)."""
+    n = 0
+    for r in reversed(records):
+        if not like(r):
+            break
+        n += 1
+    return n
 
 
 class _ContextDecorator(UsesContext, py_trees.decorators.Decorator):
@@ -117,12 +127,10 @@ class RecentreGuard(_ContextDecorator):
 
     def failed_recentres_in_a_row(self) -> int:
         """Recenters (by any guard) that did not end done since the last other primitive."""
-        n = 0
-        for r in reversed(self.ctx.skills.records):
-            if not isinstance(r.primitive, Recenter) or (r.outcome is not None and r.outcome.status.ok):
-                break
-            n += 1
-        return n
+        return _in_a_row(
+            self.ctx.skills.records,
+            lambda r: isinstance(r.primitive, Recenter) and not (r.outcome is not None and r.outcome.status.ok),
+        )
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
         """Run Recenter to its end first (RUNNING meanwhile), then tick the child."""
@@ -199,12 +207,10 @@ class ActionBudget(_ContextDecorator):
         """Primitives the workspace check refused since the last one that was sent, under this budget."""
         if self.context is None:
             return 0
-        n = 0
-        for r in reversed(self.context.skills.records[self._first_record :]):
-            if r.outcome is None or r.outcome.status is not OutcomeStatus.REFUSED:
-                break
-            n += 1
-        return n
+        return _in_a_row(
+            self.context.skills.records[self._first_record :],
+            lambda r: r.outcome is not None and r.outcome.status is OutcomeStatus.REFUSED,
+        )
 
     @property
     def remaining(self) -> int:
