@@ -21,7 +21,7 @@ import os
 import statistics
 import sys
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,12 +68,26 @@ def _one(cfg: TrialConfig) -> dict[str, Any]:
         out = {"status": "error", "message": f"{type(e).__name__}: {e}"}
     except KeyboardInterrupt:  # Ctrl-C outside the runner (loading, closing): the sweep ends
         out = {"status": "interrupted", "message": "Ctrl-C outside the trial's run"}
+    return _sweep_record(cfg, out, round(time.time() - t0, 2))
+
+
+def _sweep_record(cfg: TrialConfig, out: dict[str, Any], wall_s: float | None) -> dict[str, Any]:
+    """A trial's ``result.json`` body (or status and message) with what the sweep adds.
+
+    Tier and seed where it lacks them, how each primitive ended by its run log (as far
+    as the log got), and the wall time (None: unknown, e.g. a worker that died).
+    """
     out.setdefault("tier", cfg.backend_options.get("tier"))
     out.setdefault("seed", cfg.seed)
     if cfg.out is not None:
         out["primitives"] = primitive_outcomes(Path(cfg.out) / "log.jsonl")
-    out["wall_s"] = round(time.time() - t0, 2)
+    out["wall_s"] = wall_s
     return out
+
+
+def _unfinished(cfg: TrialConfig, status: str, why: str, wall_s: float | None = None) -> dict[str, Any]:
+    """The sweep's record of a trial that ended before its runner could write a result."""
+    return _sweep_record(cfg, {"status": status, "message": why}, wall_s)
 
 
 def _mean_std(xs: list[float]) -> str:
@@ -295,6 +309,8 @@ def evaluate(
     t0 = time.time()
 
     def record(trial: dict[str, Any]) -> None:
+        # Ctrl-C or SIGTERM reached the trial: the sweep ends (the summary on disk says so).
+        summary.interrupted = summary.interrupted or trial.get("status") == "interrupted"
         summary.trials.append(trial)
         summary.write(out)
         if progress is not None:
@@ -306,32 +322,19 @@ def evaluate(
                 flush=True,
             )
 
-    def unfinished(c: TrialConfig, why: str, wall_s: float | None) -> dict[str, Any]:
-        """The record of a trial that ended before its runner could write a result."""
-        trial = {"status": "interrupted" if why.startswith("Ctrl-C") else "error", "message": why, "seed": c.seed}
-        trial.update(tier=c.backend_options.get("tier"), wall_s=wall_s)
-        if c.out is not None:  # what its log got to (a crashed worker's partial log.jsonl)
-            trial["primitives"] = primitive_outcomes(Path(c.out) / "log.jsonl")
-        return trial
-
-    def ends_sweep(trial: dict[str, Any]) -> bool:
-        # Ctrl-C or SIGTERM reached the trial: end the sweep (the summary on disk says so).
-        summary.interrupted = trial.get("status") == "interrupted"
-        record(trial)
-        return summary.interrupted
-
     if jobs <= 1:  # in this process, one after another
         for c in configs:
             t1 = time.time()
             try:
                 trial = worker(c)
             except KeyboardInterrupt:  # before a runner could catch it (loading the backend)
-                trial = unfinished(c, "Ctrl-C before the trial could run", round(time.time() - t1, 2))
-            if ends_sweep(trial):
+                trial = _unfinished(c, "interrupted", "Ctrl-C before the trial could run", round(time.time() - t1, 2))
+            record(trial)
+            if summary.interrupted:
                 break
         return summary
     ctx = multiprocessing.get_context("spawn")  # fresh interpreter per worker: no inherited GL/physics state
-    pending = iter(configs)
+    pending = deque(configs)
     with concurrent.futures.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         # At most ``jobs`` trials are in the pool at a time: a queued one could not be
         # cancelled, and after Ctrl-C each worker would go on to run it to its end.
@@ -341,14 +344,14 @@ def evaluate(
 
         def submit_next() -> None:
             nonlocal broken
-            c = None if summary.interrupted or broken else next(pending, None)
-            if c is None:
+            if summary.interrupted or broken or not pending:
                 return
+            c = pending.popleft()
             try:
                 running[pool.submit(worker, c)] = c
             except concurrent.futures.process.BrokenProcessPool:  # broke since the last result
                 broken = True
-                record(unfinished(c, "not run: a worker process died and the pool with it", None))
+                pending.appendleft(c)  # recorded as not run with the rest, below
 
         for _ in range(jobs):
             submit_next()
@@ -367,18 +370,16 @@ def evaluate(
                 try:
                     trial = fut.result()
                 except KeyboardInterrupt:  # raised in the worker and passed back
-                    trial = unfinished(c, "Ctrl-C in the worker", None)
+                    trial = _unfinished(c, "interrupted", "Ctrl-C in the worker")
                 except concurrent.futures.process.BrokenProcessPool as e:
                     # A worker died (a native crash, the OOM killer) and took the pool with
                     # it: every trial in it ends here. Each is recorded as an error (its wall
                     # time unknown), so the summary says which seeds did not finish.
                     broken = True
-                    trial = unfinished(c, f"did not finish: a worker process died ({e})", None)
-                # Ctrl-C or SIGTERM reached this trial: end the sweep once those in flight end.
-                summary.interrupted = summary.interrupted or trial.get("status") == "interrupted"
-                record(trial)
+                    trial = _unfinished(c, "error", f"did not finish: a worker process died ({e})")
+                record(trial)  # an interrupted one ends the sweep once those in flight end
                 submit_next()
         if broken:  # the rest never started: recorded too, so no seed goes missing
             for c in pending:
-                record(unfinished(c, "not run: a worker process died and the pool with it", None))
+                record(_unfinished(c, "error", "not run: a worker process died and the pool with it"))
     return summary
