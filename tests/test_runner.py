@@ -194,17 +194,20 @@ def test_a_timed_out_trial_keeps_its_measures_so_far_and_no_failure_mode(tmp_pat
     assert data["failure_mode"] is None and data["open_bag"] is False and data["success_n1"] is False
 
 
+class _CtrlC(TruthBackend):
+    """A judging backend on which Ctrl-C arrives once, a few frames into the trial (``pressed`` 1)."""
+
+    pressed = 0
+
+    def observe(self, **kw):
+        if self.frames >= 3 and not self.pressed:
+            self.pressed = 1
+            raise KeyboardInterrupt
+        return super().observe(**kw)
+
+
 def test_an_interrupted_trial_has_no_failure_mode(tmp_path):
-    class CtrlC(TruthBackend):
-        pressed = False
-
-        def observe(self, **kw):
-            if self.frames >= 3 and not self.pressed:  # Ctrl-C arrives once, a few frames in
-                self.pressed = True
-                raise KeyboardInterrupt
-            return super().observe(**kw)
-
-    backend = CtrlC(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0)
+    backend = _CtrlC(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0)
     ctx = make_context(backend)
     runner = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None, judge=Judge(backend, 2))
     result = runner.run()
@@ -215,15 +218,7 @@ def test_an_interrupted_trial_has_no_failure_mode(tmp_path):
 
 
 def test_a_second_ctrl_c_during_clean_up_still_leaves_a_result(tmp_path, capsys):
-    class TwiceCtrlC(TruthBackend):
-        pressed = 0
-
-        def observe(self, **kw):
-            if self.frames >= 3 and not self.pressed:  # the first Ctrl-C
-                self.pressed = 1
-                raise KeyboardInterrupt
-            return super().observe(**kw)
-
+    class TwiceCtrlC(_CtrlC):
         def stop(self):
             super().stop()
             if self.pressed == 1:  # the second, while the robot is being stopped
