@@ -17,6 +17,13 @@ from typing import Any
 import py_trees
 
 from autobag_bt import __version__
+from autobag_bt.tree.catalogue import catalogue_markdown, catalogue_text, parameters_markdown
+from autobag_bt.tree.display import dot_graph
+from autobag_bt.tree.loader import TreeFileError, load_tree, validate_file
+from autobag_bt.tree.loader.source import resolve_plain_scalar
+from autobag_bt.trial.compose import TrialConfig, TrialSetupError, run_trial
+from autobag_bt.trial.result import RunStatus
+from autobag_bt.trial.sweep import evaluate
 
 EXIT_OK, EXIT_RUN_FAILURE, EXIT_BAD_INPUT, EXIT_TRIAL_ERROR = 0, 1, 2, 3
 
@@ -26,7 +33,6 @@ class BadInputError(Exception):
 
 
 def _load(path: str, overrides: dict[str, Any] | None = None) -> py_trees.behaviour.Behaviour:
-    from autobag_bt.loader import TreeFileError, load_tree
 
     try:
         return load_tree(path, parameters=overrides or None)
@@ -38,8 +44,6 @@ def _load(path: str, overrides: dict[str, Any] | None = None) -> py_trees.behavi
 
 def _parse_sets(items: list[str]) -> dict[str, Any]:
     """Parse NAME=VALUE pairs; values are read as YAML 1.2 scalars, as in tree files."""
-    from autobag_bt.loader.source import resolve_plain_scalar
-
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -51,8 +55,6 @@ def _parse_sets(items: list[str]) -> dict[str, Any]:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Validate tree files; print every error with file:line."""
-    from autobag_bt.loader import validate_file
-
     bad = 0
     for f in args.files:
         errors = validate_file(f)
@@ -67,8 +69,6 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_dot(args: argparse.Namespace) -> int:
     """Write the tree as Graphviz DOT (stdout), or PNG/SVG/DOT by the output's suffix."""
-    from autobag_bt.display import dot_graph
-
     graph = dot_graph(_load(args.file))
     if args.output is None:
         sys.stdout.write(graph.to_string())
@@ -90,8 +90,6 @@ def cmd_dot(args: argparse.Namespace) -> int:
 
 def cmd_nodes(args: argparse.Namespace) -> int:
     """List node types with their parameters."""
-    from autobag_bt.catalogue import catalogue_markdown, catalogue_text, parameters_markdown
-
     if args.parameters:
         sys.stdout.write(parameters_markdown())
     else:
@@ -110,8 +108,6 @@ def _backend_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a tree on a backend and write the run directory."""
-    from autobag_bt.trial import TrialConfig, TrialSetupError, run_trial
-
     cfg = TrialConfig(
         tree=args.file,
         backend=args.backend,
@@ -127,17 +123,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     except TrialSetupError as e:
         raise BadInputError(str(e)) from e
     print(f"run directory: {out}  (result.json, log.jsonl, steps/, trial.mp4)")
-    if result.status == "error":  # no trial ran to its end (the reset failed, a crash)
+    if result.status is RunStatus.ERROR:  # no trial ran to its end (the reset failed, a crash)
         print(f"autobag-bt run: the trial could not run: {result.message}", file=sys.stderr)
         return EXIT_TRIAL_ERROR
-    return EXIT_OK if result.status == "success" else EXIT_RUN_FAILURE
+    return EXIT_OK if result.status is RunStatus.SUCCESS else EXIT_RUN_FAILURE
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """Run seeded trials per tier in parallel and summarise them in the paper's terms."""
-    from autobag_bt.evaluate import evaluate
-    from autobag_bt.trial import TrialConfig, TrialSetupError
-
     base = TrialConfig(
         tree=args.file,
         backend=args.backend,

@@ -5,7 +5,7 @@ Primitives). Grasp points are pixels of the overhead image, as in the paper; gra
 happen at table height. Defaults come from :data:`autobag_bt.params.PAPER`.
 
 Each primitive can list the table-frame points its grippers visit
-(:meth:`Primitive.reach`), which is what :mod:`autobag_bt.workspace` checks before any
+(:meth:`Primitive.reach`), which is what :mod:`autobag_bt.robot.workspace` checks before any
 backend sees the command.
 """
 
@@ -14,15 +14,22 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from autobag_bt.camera import CameraModel
 from autobag_bt.params import PAPER
 
 Pixel = tuple[float, float]
 """An image point ``(u, v)``: column, row."""
+
+
+class PixelToTable(Protocol):
+    """A pixel-to-table-plane mapping (:class:`autobag_bt.robot.camera.CameraModel` is one)."""
+
+    def pixel_to_table(self, uv: tuple[float, float]) -> np.ndarray:
+        """Table point ``(x, y)`` in metres of an image pixel ``(u, v)``."""
+        ...
 
 
 class Arm(str, enum.Enum):
@@ -54,7 +61,7 @@ class Primitive:
         """The image points the grippers grasp or touch first."""
         raise NotImplementedError
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:
         """Table-frame points ``(x, y, z)`` in metres the grippers pass through.
 
         Args:
@@ -82,12 +89,12 @@ def _plain(v: Any) -> Any:
     return v
 
 
-def _xy(camera: CameraModel, p: Pixel) -> tuple[float, float]:
+def _xy(camera: PixelToTable, p: Pixel) -> tuple[float, float]:
     x, y = camera.pixel_to_table(p)
     return float(x), float(y)
 
 
-def _lifted(camera: CameraModel, p: Pixel, height: float) -> list[tuple[float, float, float]]:
+def _lifted(camera: PixelToTable, p: Pixel, height: float) -> list[tuple[float, float, float]]:
     x, y = _xy(camera, p)
     return [(x, y, 0.0), (x, y, height)]
 
@@ -104,7 +111,7 @@ class Recenter(Primitive):
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return [self.point]
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         return [*_lifted(camera, self.point, self.lift_height), (0.0, 0.0, self.lift_height), (0.0, 0.0, 0.0)]
 
 
@@ -126,7 +133,7 @@ class Rotate(Primitive):
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return [self.point]
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         return _lifted(camera, self.point, self.lift_height)
 
 
@@ -144,7 +151,7 @@ class Shake(Primitive):
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return [self.point]
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         return _lifted(camera, self.point, self.lift_height)
 
 
@@ -163,13 +170,13 @@ class Fold(Primitive):
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return [self.point]
 
-    def outward(self, camera: CameraModel) -> tuple[float, float]:
+    def outward(self, camera: PixelToTable) -> tuple[float, float]:
         """Unit vector (table frame) of the outward motion."""
         x, y = _xy(camera, self.point)
         n = math.hypot(x, y)
         return (x / n, y / n) if n > 1e-6 else (1.0, 0.0)
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         x, y = _xy(camera, self.point)
         ox, oy = self.outward(camera)
         out = (x + ox * self.distance, y + oy * self.distance, self.lift_height)
@@ -190,7 +197,7 @@ class Compress(Primitive):
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return [self.point]
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         return _lifted(camera, self.point, self.lift_height)
 
 
@@ -208,7 +215,7 @@ class Flip(Primitive):
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return [self.left, self.right]
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         return [*_lifted(camera, self.left, self.lift_height), *_lifted(camera, self.right, self.lift_height)]
 
 
@@ -239,7 +246,7 @@ class Dilate(Primitive):
         c, s = math.cos(self.theta), math.sin(self.theta)
         return (-c, -s), (c, s)
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         (lx, ly), (rx, ry) = _xy(camera, self.left), _xy(camera, self.right)
         dl, dr = self.directions()
         d = self.distance
@@ -280,7 +287,7 @@ class PinPull(Primitive):
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return [self.pull] if self.pin is None else [self.pin, self.pull]
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         pin = [] if self.pin is None else [(*_xy(camera, self.pin), 0.0)]
         return [*pin, *_lifted(camera, self.pull, self.height)]
 
@@ -319,7 +326,7 @@ class InsertObjects(Primitive):
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return list(self.targets)
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         return [(*_xy(camera, p), self.release_height) for p in self.targets]
 
 
@@ -333,7 +340,7 @@ class Lift(Primitive):
     def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
         return []
 
-    def reach(self, camera: CameraModel) -> list[tuple[float, float, float]]:  # noqa: D102
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         return [(0.0, 0.0, self.height)]
 
 

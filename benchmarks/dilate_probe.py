@@ -21,7 +21,7 @@ film or skill variants (``--option bending_yield=1e-4``, ``--option handle_thick
 With ``--insert`` it follows the tree past Stage 2: once a Rotate or a Dilate leaves the
 opening ready (A2, E2) it inserts the objects one at a time as the tree does, each at its
 region of the rim hull in the frame just before it (the hull cut into one slab per
-object, :func:`autobag_bt.grasping.insertion_targets`), and reports, per object, how far
+object, :func:`autobag_bt.perception.grasping.insertion_targets`), and reports, per object, how far
 inside the rim's edge loop its aim lies (cm, in plan at the rim's height; negative:
 outside) against the object's radius and how much of its footprint the camera sees as
 handle (handle film over the mouth), both in that frame, and the film's peak push; then
@@ -52,13 +52,17 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from autobag_bt import grasping  # noqa: E402
-from autobag_bt.backend import OutcomeStatus, load_backend  # noqa: E402
-from autobag_bt.metrics import BagMetrics, compute_metrics  # noqa: E402
 from autobag_bt.params import PAPER  # noqa: E402
-from autobag_bt.perception import SegClass, Segmentation  # noqa: E402
+from autobag_bt.perception.metrics import BagMetrics, compute_metrics  # noqa: E402
+from autobag_bt.perception.segmentation import (  # noqa: E402
+    SegClass,
+    Segmentation,
+    grasping,  # noqa: E402
+)
 from autobag_bt.primitives import Dilate, InsertObjects, Pixel, Rotate  # noqa: E402
-from autobag_bt.skills import SkillRunner  # noqa: E402
+from autobag_bt.robot.backend import OutcomeStatus  # noqa: E402
+from autobag_bt.robot.executor import PrimitiveExecutor  # noqa: E402
+from autobag_bt.robot.registry import load_backend
 from sim.backend import MujocoBackend, TierMismatchError  # noqa: E402
 from sim.metrics import project, rim_hull_px  # noqa: E402
 from sim.scene import OBJECT_RADIUS  # noqa: E402
@@ -137,11 +141,11 @@ def _aim_image(
     return im[:, :, ::-1]
 
 
-def _insert(b: MujocoBackend, runner: SkillRunner, seg: Segmentation, m: BagMetrics) -> dict[str, Any]:
+def _insert(b: MujocoBackend, runner: PrimitiveExecutor, seg: Segmentation, m: BagMetrics) -> dict[str, Any]:
     """Insert the objects as the tree does, and say where each aim lay and where each object went.
 
     One object at a time, as the tree's ``InsertNextObject`` aims them
-    (:func:`autobag_bt.grasping.next_insertion_target` in the frame just before each); each
+    (:func:`autobag_bt.perception.grasping.next_insertion_target` in the frame just before each); each
     aim, the edge loop and the handle cover are read in that frame. The aim picture is the
     first object's frame. An opening lost before the next object (``status`` "stopped") or
     an insertion that does not end done (its status) ends it there; what the bag holds, how
@@ -225,7 +229,7 @@ def probe_seed(
     """
     b.reset(seed=seed, tier=1)
     # The tree's path to the backend: workspace check first, home after a planning error.
-    runner = SkillRunner(b, threaded=False)
+    runner = PrimitiveExecutor(b, threaded=False)
     seg, m, rgb = _look(b)
     rec: dict[str, Any] = {"seed": seed, "A_CH_initial": m.hull_area_ratio, "ring_initial": _ring(b), "dilates": []}
     rec["frames"] = (rgb, rgb)

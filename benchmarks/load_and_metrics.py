@@ -26,8 +26,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from autobag_bt.loader import load_tree, validate_file  # noqa: E402
-from autobag_bt.metrics import compute_metrics  # noqa: E402
+from autobag_bt.perception.metrics import compute_metrics  # noqa: E402
+from autobag_bt.tree.loader import load_tree, validate_file  # noqa: E402
 from tests import segmentations  # noqa: E402
 from tests.big_tree import GROUPS, sixty_one_node_tree  # noqa: E402
 

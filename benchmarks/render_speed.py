@@ -5,7 +5,7 @@ Usage: python benchmarks/render_speed.py [--repeats 50] [--sizes 160x120 640x480
 Renders sim.render's demo scene (a two-layer bag of 508 vertices, an occluder, a bottle, a
 gripper) with shadows off, one GL context per renderer reused for every frame. Prints the
 median and 90th percentile over the repeats, plus the cost of labelling the UV frame with
-autobag_bt.uv_labels (what data collection does per pair).
+autobag_bt.perception.uv_labels (what data collection does per pair).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from autobag_bt.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv  # noqa: E402
+from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv  # noqa: E402
 from sim.render import SceneRenderer, load_demo_scene  # noqa: E402
 
 

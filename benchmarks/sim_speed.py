@@ -20,9 +20,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np  # noqa: E402
 
-from autobag_bt.backend import CancelToken  # noqa: E402
 from autobag_bt.params import PAPER  # noqa: E402
 from autobag_bt.primitives import Arm  # noqa: E402
+from autobag_bt.robot.backend import CancelToken  # noqa: E402
 from sim.backend import MujocoBackend  # noqa: E402
 from sim.demo import bag_centre, demo_primitive, hold_handles, opening_axes, opening_pixel  # noqa: E402
 from sim.render import SceneRenderer  # noqa: E402

@@ -24,8 +24,8 @@ import py_trees
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from autobag_bt.backend import CancelToken, Outcome, OutcomeStatus  # noqa: E402
-from autobag_bt.loader import load_tree  # noqa: E402
+from autobag_bt.robot.backend import CancelToken, Outcome, OutcomeStatus  # noqa: E402
+from autobag_bt.tree.loader import load_tree  # noqa: E402
 from tests.doubles import ScriptedBackend, bag_states, make_context  # noqa: E402
 
 TREE = ROOT / "trees" / "autobag.yaml"
@@ -58,7 +58,7 @@ def running_ticks(n: int = 2000) -> list[float]:
         tree.tick()
         times.append(time.perf_counter() - t)
     tree.interrupt()
-    ctx.skills.close()
+    ctx.executor.close()
     return times
 
 

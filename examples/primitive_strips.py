@@ -19,8 +19,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from autobag_bt.backend import CancelToken  # noqa: E402
 from autobag_bt.primitives import Arm  # noqa: E402
+from autobag_bt.robot.backend import CancelToken  # noqa: E402
 from sim.backend import MujocoBackend  # noqa: E402
 from sim.demo import demo_primitive  # noqa: E402
 from sim.render import SceneRenderer  # noqa: E402

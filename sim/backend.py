@@ -1,9 +1,9 @@
-"""The MuJoCo backend: the simulated AutoBag cell behind the :class:`autobag_bt.backend.Backend` protocol.
+"""The MuJoCo backend: the simulated AutoBag cell behind the :class:`autobag_bt.robot.backend.Backend` protocol.
 
 Registered as backend ``mujoco`` (``pyproject.toml`` entry point). It owns one scene
 (:mod:`sim.scene`) for one bag, renders the overhead camera through
 :class:`sim.render.SceneRenderer`, and executes every primitive physically
-(:mod:`sim.skills`). It also implements :class:`autobag_bt.judge.GroundTruth`, so trials
+(:mod:`sim.skills`). It also implements :class:`autobag_bt.robot.capabilities.GroundTruth`, so trials
 on it are judged automatically.
 
 Trials are seeded: :meth:`MujocoBackend.reset` builds the initial bag state of one of the
@@ -23,10 +23,10 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from autobag_bt.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
-from autobag_bt.camera import CameraModel
 from autobag_bt.primitives import Arm, InsertObjects, Lift, Primitive
-from autobag_bt.workspace import Workspace
+from autobag_bt.robot.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
+from autobag_bt.robot.camera import CameraModel
+from autobag_bt.robot.workspace import Workspace
 from sim import metrics
 from sim.air import AirModel, AirParams, FrictionParams, TableFriction
 from sim.arms import ARMS, HOME, FloatingArms, GripParams, Gripper, tool_frame

@@ -9,7 +9,7 @@ bag's creases and gussets give it (see ``docs/sim.md``: a bag whose rest shape i
 or whose bottom is a seam line, never stands). The states the trials start from are made
 by physics from the rest shape (:mod:`sim.initial`: squeezed, pressed flat, crumpled).
 
-Every vertex has a label from :class:`autobag_bt.perception.SegClass` (bag, rim band,
+Every vertex has a label from :class:`autobag_bt.perception.segmentation.SegClass` (bag, rim band,
 handle) and every triangle a material name (``bag_film``, ``bag_rim``, ``bag_handle``),
 which is how the renderer paints the UV frame and how ground-truth labels are made.
 
@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from autobag_bt.perception import SegClass
+from autobag_bt.perception.segmentation import SegClass
 
 FILM_MATERIAL = "bag_film"
 """Material of plain film triangles."""

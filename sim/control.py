@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from autobag_bt.backend import CancelToken
+from autobag_bt.robot.backend import CancelToken
 from sim.air import AirModel, TableFriction
 from sim.arms import ArmModel, Gripper, rotation
 from sim.monitor import PhysicsMonitor

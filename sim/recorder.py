@@ -1,4 +1,4 @@
-"""Frames of the cell in motion for the trial video (:class:`autobag_bt.backend.MotionSource`).
+"""Frames of the cell in motion for the trial video (:class:`autobag_bt.robot.capabilities.MotionSource`).
 
 :class:`MotionRecorder` renders a three-quarter view of the table, both grippers and the
 bag at a fixed rate of *simulated* time while primitives run, so a video plays at the

@@ -11,7 +11,7 @@ frames of the same simulator state from one camera:
 - :meth:`~SceneRenderer.uv`: regular lights off, a faint violet spill from the UV LEDs,
   rim paint glowing red and handle paint glowing green with a strength that varies per
   frame and across the bag, plus sensor noise.
-- :meth:`~SceneRenderer.labels`: exact :class:`~autobag_bt.perception.SegClass` map,
+- :meth:`~SceneRenderer.labels`: exact :class:`~autobag_bt.perception.segmentation.SegClass` map,
   with occlusion from the depth buffer, like the other two.
 
 How: the bag is a 2D flex (or two: body and handles, see :func:`sim.scene.flex_parts`)
@@ -48,7 +48,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from autobag_bt.perception import SegClass
+from autobag_bt.perception.segmentation import SegClass
 
 FILM_MATERIAL = "bag_film"
 """Material of plain bag film (carries the print texture in :func:`bag_material_xml`)."""

@@ -3,7 +3,7 @@
 :func:`build_scene` writes the MJCF for one bag and compiles it; :class:`Scene` holds the
 model, the data and every index the rest of :mod:`sim` needs (vertex dofs, gripper
 mocap slots, the grasp-constraint pool, object bodies). Frames: the world frame is the
-table frame of :mod:`autobag_bt.workspace`: origin at the table-top centre, z up.
+table frame of :mod:`autobag_bt.robot.workspace`: origin at the table-top centre, z up.
 
 Physics settings (``docs/sim.md``): ``discrete`` integrator with the CG solver (the only
 combination MuJoCo 4 accepts for an elastic flex), a 5 ms step (2 ms while objects fall
@@ -20,7 +20,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from autobag_bt.camera import CameraModel
+from autobag_bt.robot.camera import CameraModel
 from sim.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL, BagMesh, BagSpec, build_mesh, get_bag
 
 PERCEPTION_RESOLUTION: tuple[int, int] = (160, 120)

@@ -3,7 +3,7 @@
 One function per primitive (Method, Action Primitives; Appendix values come in the
 typed primitive's fields). Each takes a :class:`SkillContext` and the primitive, moves
 the grippers through :class:`~sim.control.Controller`, and returns the measurements
-that go into :attr:`autobag_bt.backend.Outcome.data`. Failures are raised
+that go into :attr:`autobag_bt.robot.backend.Outcome.data`. Failures are raised
 (:class:`~sim.control.PlanningError`, :class:`MissedGraspError`, ...) and mapped to outcomes
 by the backend, which also sends the grippers home afterwards.
 
@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 
-from autobag_bt.camera import CameraModel
 from autobag_bt.primitives import (
     Compress,
     Dilate,
@@ -43,6 +42,7 @@ from autobag_bt.primitives import (
     Rotate,
     Shake,
 )
+from autobag_bt.robot.camera import CameraModel
 from sim import metrics
 from sim.arms import HOME, OBJECT_GRASP_DEPTH, Gripper, rotation, tool_frame
 from sim.bag import BagMesh

@@ -15,7 +15,7 @@ but elongated (a slit) still needs Stage 2 and is tier 1.
 :func:`classify` makes that judgement from the simulator's ground truth: the opening's
 outward normal (rim polygon, :func:`sim.metrics.opening`), how much rim the overhead
 camera sees, and A_CH, E_CH and S measured on the ground-truth labels exactly as the controller
-measures them (:func:`autobag_bt.metrics.compute_metrics`), so that a state the controller
+measures them (:func:`autobag_bt.perception.metrics.compute_metrics`), so that a state the controller
 would already call ready is never filed as tier 1. The
 thresholds are in :class:`TierCriteria`; :func:`sim.initial.initial_state` recipes are
 checked against them after every reset, so a trial asked for tier 2 really starts in one.
@@ -29,10 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from autobag_bt.backend import BagCalibration
-from autobag_bt.metrics import compute_metrics
 from autobag_bt.params import PAPER
-from autobag_bt.perception import SegClass, Segmentation
+from autobag_bt.perception.metrics import compute_metrics
+from autobag_bt.perception.segmentation import SegClass, Segmentation
+from autobag_bt.robot.backend import BagCalibration
 
 
 @dataclass(frozen=True)

@@ -14,13 +14,15 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from autobag_bt.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
-from autobag_bt.camera import CameraModel
-from autobag_bt.context import Context
-from autobag_bt.perception import OraclePerception, PerceptionService, Segmentation
+from autobag_bt.perception.oracle import OraclePerception
+from autobag_bt.perception.segmentation import Segmentation
+from autobag_bt.perception.service import PerceptionService
 from autobag_bt.primitives import Arm, Primitive
-from autobag_bt.skills import SkillRunner
-from autobag_bt.workspace import Workspace
+from autobag_bt.robot.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
+from autobag_bt.robot.camera import CameraModel
+from autobag_bt.robot.executor import PrimitiveExecutor
+from autobag_bt.robot.workspace import Workspace
+from autobag_bt.tree.context import Context
 from tests import segmentations as S
 
 _PALETTE = np.array([[30, 30, 30], [200, 200, 210], [220, 120, 120], [120, 220, 120]], np.uint8)
@@ -130,7 +132,7 @@ class ScriptedBackend:
 
 
 class TruthBackend(ScriptedBackend):
-    """A scripted backend that also answers the judge (:class:`autobag_bt.judge.GroundTruth`)."""
+    """A scripted backend that also answers the judge (:class:`autobag_bt.robot.capabilities.GroundTruth`)."""
 
     def __init__(self, *args, placed: int = 2, contained: int = 2, lifted: bool = True, **kw) -> None:
         super().__init__(*args, **kw)
@@ -154,7 +156,7 @@ def make_context(backend: ScriptedBackend, *, threaded: bool = False, seed: int 
     return Context(
         backend=backend,
         perception=PerceptionService(OraclePerception()),
-        skills=SkillRunner(backend, threaded=threaded),
+        executor=PrimitiveExecutor(backend, threaded=threaded),
         rng=np.random.default_rng(seed),
     )
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from autobag_bt.backend import BagCalibration
-from autobag_bt.perception import SegClass, Segmentation
+from autobag_bt.perception.segmentation import SegClass, Segmentation
+from autobag_bt.robot.backend import BagCalibration
 
 SHAPE = (256, 256)
 """Default map size (rows, columns)."""

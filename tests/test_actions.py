@@ -7,10 +7,10 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from autobag_bt.backend import OutcomeStatus
-from autobag_bt.leaves import actions as A
 from autobag_bt.params import PAPER
 from autobag_bt.primitives import Arm, Lift
+from autobag_bt.robot.backend import OutcomeStatus
+from autobag_bt.tree.leaves import actions as A
 from tests import segmentations as S
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
@@ -122,7 +122,7 @@ def test_pin_pull_by_an_arm_that_already_holds_sends_nothing_and_succeeds():
     backend = ScriptedBackend(bag_states(), "flat")
     backend.holding = frozenset({Arm.LEFT})
     ctx = make_context(backend)
-    ctx.skills.run(Lift())  # any action that reports the left gripper holding
+    ctx.executor.run(Lift())  # any action that reports the left gripper holding
     leaf = A.PinPullAction()
     leaf.setup(context=ctx)
     py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
@@ -157,7 +157,7 @@ def test_pull_point_past_the_table_edge_moves_in_within_reach(holding):
     assert abs(backend.camera.pixel_to_table((88, 240))[1]) > reach  # the premise
     ctx = make_context(backend)
     if holding:
-        ctx.skills.run(Lift())  # any action that reports the right gripper holding
+        ctx.executor.run(Lift())  # any action that reports the right gripper holding
     leaf = A.PinPullAction()
     leaf.setup(context=ctx)
     py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
@@ -272,5 +272,5 @@ def test_interrupt_cancels_the_running_skill():
     leaf.stop(Status.INVALID)  # what py_trees does to a running leaf on interrupt / priority change
     outcome = leaf.handle.wait(timeout=2.0)
     assert outcome is not None and outcome.status is OutcomeStatus.CANCELLED
-    ctx.skills.close()
+    ctx.executor.close()
     assert not any(t.name.startswith("skill") and t.is_alive() for t in threading.enumerate())

@@ -6,11 +6,11 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from autobag_bt import grasping
-from autobag_bt.backend import OutcomeStatus
-from autobag_bt.loader import load_tree
 from autobag_bt.params import PAPER
-from autobag_bt.perception import Segmentation
+from autobag_bt.perception import grasping
+from autobag_bt.perception.segmentation import Segmentation
+from autobag_bt.robot.backend import OutcomeStatus
+from autobag_bt.tree.loader import load_tree
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
 TREE = Path(__file__).resolve().parents[1] / "trees" / "autobag.yaml"
@@ -27,9 +27,9 @@ def run(initial, transitions, max_ticks=500, threaded=False, **kw):
         tree.tick()
         if tree.root.status in (Status.SUCCESS, Status.FAILURE):
             break
-        if ctx.skills.active is not None:
-            ctx.skills.active.wait(1.0)
-    ctx.skills.close()
+        if ctx.executor.active is not None:
+            ctx.executor.active.wait(1.0)
+    ctx.executor.close()
     return tree, backend, ctx
 
 
@@ -97,7 +97,7 @@ def test_a_failed_second_insertion_still_lifts_the_bag_with_the_first_object():
     )
     assert backend.kinds() == ["Rotate", "Dilate", "InsertObjects", "InsertObjects", *LIFT]
     assert [p.first_object for p in backend.executed if p.kind == "InsertObjects"] == [0, 1]
-    assert "object not inserted" in ctx.flags["gave_up"]
+    assert "object not inserted" in ctx.flags.gave_up
 
 
 def test_budget_exhaustion_goes_to_the_formal_lift():
@@ -106,7 +106,7 @@ def test_budget_exhaustion_goes_to_the_formal_lift():
     assert kinds[-3:] == LIFT
     assert "InsertObjects" not in kinds
     assert len(kinds) - 3 == 15  # exactly T = 15 actions before the lift
-    assert ctx.flags.get("budget_exhausted") is True
+    assert ctx.flags.budget_exhausted is True
     assert kinds[:4] == ["Compress", "Flip", "Shake", "Compress"]
 
 
@@ -142,7 +142,7 @@ def test_the_fifteenth_action_may_still_open_the_bag():
     kinds = backend.kinds()
     assert kinds[: -len(FINISH)] == ["Compress", "Flip", "Shake"] * 4 + ["Compress", "Flip", "Rotate"]
     assert kinds[-len(FINISH) :] == FINISH
-    assert "budget_exhausted" not in ctx.flags and "gave_up" not in ctx.flags
+    assert not ctx.flags.budget_exhausted and ctx.flags.gave_up is None
 
 
 def test_a_lost_opening_in_stage_2_falls_back_to_stage_1():

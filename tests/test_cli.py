@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-import autobag_bt.evaluate  # noqa: F401  (imported before any test swaps sys.stderr)
-from autobag_bt import backend as backend_module
+import autobag_bt.trial.sweep  # noqa: F401  (imported before any test swaps sys.stderr)
 from autobag_bt.cli import main
+from autobag_bt.robot import registry as backend_registry
 from tests.doubles import TruthBackend, bag_states
 
 TREE = "trees/autobag.yaml"
@@ -79,7 +79,7 @@ def scripted_backend(monkeypatch):
         made.append(b)
         return b
 
-    monkeypatch.setattr(backend_module, "registered_backends", lambda: {"scripted": _EP(factory)})
+    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"scripted": _EP(factory)})
     return made
 
 
@@ -206,7 +206,7 @@ def test_evaluate_reports_progress_on_the_stderr_of_the_call(tmp_path, scripted_
 
 def _run_on(backend, tmp_path, monkeypatch):
     """``autobag-bt run`` of the tree on ``backend`` (registered as "scripted"): exit code and result.json."""
-    monkeypatch.setattr(backend_module, "registered_backends", lambda: {"scripted": _EP(lambda **o: backend)})
+    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"scripted": _EP(lambda **o: backend)})
     out = tmp_path / "run"
     rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
     return rc, json.loads((out / "result.json").read_text())
@@ -244,7 +244,7 @@ def test_ctrl_c_during_the_reset_leaves_a_result_and_stops(tmp_path, monkeypatch
 
 
 def test_evaluate_one_at_a_time_stops_at_an_interrupted_trial(tmp_path, scripted_backend, monkeypatch, capsys):
-    import autobag_bt.evaluate as ev
+    import autobag_bt.trial.sweep as ev
 
     real, ran = ev._one, []
 
@@ -303,7 +303,7 @@ def test_a_failed_reset_of_a_backend_that_cannot_judge_writes_no_measures(tmp_pa
 
 
 def test_evaluate_stops_when_ctrl_c_comes_before_a_trial_could_run(tmp_path, scripted_backend, monkeypatch):
-    import autobag_bt.evaluate as ev
+    import autobag_bt.trial.sweep as ev
 
     real = ev._one
 

@@ -3,8 +3,8 @@
 import pytest
 from py_trees.common import Status
 
-from autobag_bt.leaves.conditions import BagAreaBelow, BagOffCentre, HandlesVisible, OpeningReady, UpwardOpening
 from autobag_bt.params import PAPER
+from autobag_bt.tree.leaves.conditions import BagAreaBelow, BagOffCentre, HandlesVisible, OpeningReady, UpwardOpening
 from tests import segmentations as S
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
@@ -85,7 +85,7 @@ def test_conditions_share_one_segmentation_per_frame():
 
 
 def test_tick_without_context_says_how_to_fix():
-    from autobag_bt.leaves.base import ContextError
+    from autobag_bt.tree.leaves.base import ContextError
 
     with pytest.raises(ContextError, match="tree.setup\\(context=ctx\\)"):
         UpwardOpening().setup()

@@ -3,9 +3,9 @@
 import py_trees
 from py_trees.common import Status
 
-from autobag_bt.backend import OutcomeStatus
-from autobag_bt.decorators import ActionBudget, RecentreGuard
-from autobag_bt.leaves.actions import ShakeAction
+from autobag_bt.robot.backend import OutcomeStatus
+from autobag_bt.tree.decorators import ActionBudget, RecentreGuard
+from autobag_bt.tree.leaves.actions import ShakeAction
 from tests import segmentations as S
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
@@ -46,7 +46,7 @@ def test_guard_stops_recentring_after_failed_recenters_with_nothing_between():
     # Another primitive in between earns the next Recenter its try.
     shake = RecentreGuard(child=ShakeAction())
     tree2, ctx2 = setup(shake, backend)
-    ctx2.skills.records.extend(tree.root.ctx.skills.records)
+    ctx2.executor.records.extend(tree.root.ctx.executor.records)
     tree2.tick()
     assert backend.kinds() == ["Recenter", "Recenter", "Shake"]
     tree2.tick()
@@ -70,8 +70,8 @@ def test_guard_is_running_while_recenter_runs_then_runs_child():
         tree.tick()
         if guard.status != Status.RUNNING:
             break
-        ctx.skills.active and ctx.skills.active.wait(1.0)
-    ctx.skills.close()
+        ctx.executor.active and ctx.executor.active.wait(1.0)
+    ctx.executor.close()
     assert backend.kinds() == ["Recenter", "Shake"]
     assert guard.status == Status.SUCCESS
 
@@ -86,7 +86,7 @@ def test_budget_stops_after_max_actions_and_flags_it():
             break
     assert backend.kinds() == ["Shake"] * 3
     assert root.status == Status.FAILURE
-    assert ctx.flags["budget_exhausted"] is True
+    assert ctx.flags.budget_exhausted is True
     assert root.decorated.status != Status.RUNNING  # the child ended (its refused Shake failed it)
 
 
@@ -118,11 +118,11 @@ def test_recenter_is_not_counted():
     assert backend.kinds() == ["Recenter", "Shake", "Recenter", "Shake"]
     assert root.status == Status.SUCCESS
     assert root.spent == 2
-    assert "budget_exhausted" not in ctx.flags
+    assert not ctx.flags.budget_exhausted
 
 
 def test_a_refused_primitive_does_not_spend_the_budget():
-    from autobag_bt.leaves.actions import FoldAction
+    from autobag_bt.tree.leaves.actions import FoldAction
 
     edge = {"edge": S.flat_bag(centre=(225, 128), size=(50, 40)).labels}
     backend = ScriptedBackend(edge, "edge")
@@ -130,7 +130,7 @@ def test_a_refused_primitive_does_not_spend_the_budget():
     tree, ctx = setup(root, backend)
     tree.tick()
     assert backend.executed == [] and root.spent == 0
-    assert ctx.skills.records[0].outcome.status.value == "refused" and not ctx.skills.records[0].counted
+    assert ctx.executor.records[0].outcome.status.value == "refused" and not ctx.executor.records[0].counted
 
 
 def test_guard_does_not_recentre_for_an_action_the_budget_will_refuse():
@@ -154,13 +154,13 @@ def test_halting_the_guard_cancels_its_recenter():
     assert backend.started.wait(2.0) and guard.status == Status.RUNNING
     guard.stop(Status.INVALID)
     outcome = guard.recenter.wait(2.0)
-    ctx.skills.close()
+    ctx.executor.close()
     assert outcome is not None and outcome.status.value == "cancelled"
     assert backend.kinds() == ["Recenter"]
 
 
 def test_budget_ends_the_child_when_the_bag_is_out_of_reach():
-    from autobag_bt.leaves.actions import FoldAction
+    from autobag_bt.tree.leaves.actions import FoldAction
 
     edge = {"edge": S.flat_bag(centre=(225, 128), size=(50, 40)).labels}
     backend = ScriptedBackend(edge, "edge")  # every Fold from the right edge leaves the table: refused
@@ -173,6 +173,6 @@ def test_budget_ends_the_child_when_the_bag_is_out_of_reach():
         if root.status != Status.RUNNING:
             break
     assert root.status == Status.FAILURE
-    assert len(ctx.skills.records) == 4 and backend.executed == []  # max_refused (4) in a row, then halted
-    assert ctx.flags["out_of_reach"] is True and "budget_exhausted" not in ctx.flags
+    assert len(ctx.executor.records) == 4 and backend.executed == []  # max_refused (4) in a row, then halted
+    assert ctx.flags.out_of_reach is True and not ctx.flags.budget_exhausted
     assert "out of reach" in root.feedback_message

@@ -6,8 +6,8 @@ import os
 import time
 from pathlib import Path
 
-from autobag_bt.evaluate import Summary, evaluate, primitive_outcomes
-from autobag_bt.trial import TrialConfig
+from autobag_bt.trial.compose import TrialConfig
+from autobag_bt.trial.sweep import Summary, evaluate, primitive_outcomes
 
 
 def _action(kind, status):

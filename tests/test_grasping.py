@@ -8,13 +8,13 @@ import cv2
 import numpy as np
 import pytest
 
-from autobag_bt import grasping as G
-from autobag_bt.camera import CameraModel
-from autobag_bt.metrics import compute_metrics
 from autobag_bt.params import PAPER
-from autobag_bt.perception import SegClass
+from autobag_bt.perception import grasping as G
+from autobag_bt.perception.metrics import compute_metrics
+from autobag_bt.perception.segmentation import SegClass
 from autobag_bt.primitives import Compress, Flip, Fold, Rotate, Shake
-from autobag_bt.workspace import Workspace
+from autobag_bt.robot.camera import CameraModel
+from autobag_bt.robot.workspace import Workspace
 from tests import segmentations as S  # noqa: N812
 
 CAL = S.calibration()

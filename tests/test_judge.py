@@ -2,8 +2,9 @@
 
 import pytest
 
-from autobag_bt.judge import FailureMode, Judge, failure_mode
-from autobag_bt.loader import load_tree
+from autobag_bt.tree.context import TrialFlags
+from autobag_bt.tree.loader import load_tree
+from autobag_bt.trial.judge import FailureMode, Judge, failure_mode
 from tests.doubles import TruthBackend, bag_states, make_context
 
 
@@ -41,7 +42,7 @@ def judged_run(backend):
 
     ctx = make_context(backend)
     judge = Judge(backend, objects=2)
-    ctx.skills.on_end.append(judge.on_action)
+    ctx.executor.on_end.append(judge.on_action)
     tree = py_trees.trees.BehaviourTree(load_tree("trees/autobag.yaml"))
     tree.setup(context=ctx)
     for _ in range(500):
@@ -88,6 +89,6 @@ def test_a_trial_cut_short_has_its_measures_so_far_and_no_failure_mode():
     assert ended.failure_mode is FailureMode.D
     judge = Judge(backend, objects=2)
     judge.open_bag, judge.placed, judge.contained, judge.lifted, judge.actions = True, 2, 1, True, 7
-    cut = judge.verdict({}, ended=False)
+    cut = judge.verdict(TrialFlags(), ended=False)
     assert cut.failure_mode is None and cut.to_dict()["failure_mode"] is None
     assert cut.open_bag and cut.placed == 2 and cut.contained == 1 and cut.success_n1 and cut.actions == 7

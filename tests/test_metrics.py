@@ -9,9 +9,9 @@ import cv2
 import numpy as np
 import pytest
 
-from autobag_bt.metrics import BagMetrics, compute_metrics
 from autobag_bt.params import PAPER
-from autobag_bt.perception import SegClass
+from autobag_bt.perception.metrics import BagMetrics, compute_metrics
+from autobag_bt.perception.segmentation import SegClass
 from tests import segmentations as S  # noqa: N812
 
 CAL = S.calibration()

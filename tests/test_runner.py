@@ -1,4 +1,4 @@
-"""TrialRunner: the run directory, and Ctrl-C leaving the robot stopped with nothing lost."""
+"""TrialLoop: the run directory, and Ctrl-C leaving the robot stopped with nothing lost."""
 
 import _thread
 import json
@@ -8,10 +8,10 @@ import threading
 import numpy as np
 import pytest
 
-from autobag_bt.judge import Judge
-from autobag_bt.loader import load_tree
-from autobag_bt.runlog import STEP_HOLD_S, VIDEO_FPS, RunLog
-from autobag_bt.runner import TrialRunner
+from autobag_bt.tree.loader import load_tree
+from autobag_bt.trial.judge import Judge
+from autobag_bt.trial.loop import TrialLoop
+from autobag_bt.trial.runlog import STEP_HOLD_S, VIDEO_FPS, RunLog
 from tests.doubles import ScriptedBackend, TruthBackend, bag_states, make_context
 
 TREE = "trees/autobag.yaml"
@@ -21,8 +21,8 @@ OPEN = {"Rotate": "upward", "Dilate": "ready"}
 def test_run_writes_result_log_and_step_images(tmp_path):
     backend = ScriptedBackend(bag_states(), "upward", transitions=OPEN)
     ctx = make_context(backend, threaded=True)
-    result = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run(extra={"seed": 3})
-    ctx.skills.close()
+    result = TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run(extra={"seed": 3})
+    ctx.executor.close()
     assert result.status == "success"
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["status"] == "success" and data["seed"] == 3
@@ -68,13 +68,13 @@ class FilmingBackend(ScriptedBackend):
 def test_motion_frames_of_a_motion_source_go_into_the_video_between_decision_frames(tmp_path):
     import cv2
 
-    from autobag_bt.backend import MotionSource
+    from autobag_bt.robot.capabilities import MotionSource
 
     backend = FilmingBackend(bag_states(), "upward", transitions=OPEN)
     assert isinstance(backend, MotionSource)
     ctx = make_context(backend, threaded=True)
-    TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
-    ctx.skills.close()
+    TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
+    ctx.executor.close()
     actions = [json.loads(x) for x in (tmp_path / "log.jsonl").read_text().splitlines()]
     actions = [a for a in actions if a["event"] == "action"]
     assert [a["motion_frames"] for a in actions] == [3] * 7
@@ -106,7 +106,7 @@ def sigint_handler():
 def test_ctrl_c_halts_the_skill_stops_the_robot_and_keeps_the_log(tmp_path, sigint_handler):
     backend = ScriptedBackend(bag_states(), "upward", transitions=OPEN, block=True)
     ctx = make_context(backend, threaded=True)
-    runner = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None)
+    runner = TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None)
 
     def press_ctrl_c():
         backend.started.wait(5.0)
@@ -121,15 +121,15 @@ def test_ctrl_c_halts_the_skill_stops_the_robot_and_keeps_the_log(tmp_path, sigi
     assert runner.tree.root.status.value == "INVALID"  # every node halted, not just the primitive
     leaf = next(n for n in runner.tree.root.iterate() if n.name == "Align minor axis")
     assert leaf.status.value == "INVALID"  # terminate(INVALID) ran; the primitive itself is asserted below
-    record = ctx.skills.records[0]
+    record = ctx.executor.records[0]
     assert record.outcome is not None and record.outcome.status.value == "cancelled"
-    assert ctx.skills.active is None
+    assert ctx.executor.active is None
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["status"] == "interrupted"
     log = [json.loads(x) for x in (tmp_path / "log.jsonl").read_text().splitlines()]
     assert log[-1]["event"] == "end"
     assert any(x["event"] == "action" and x["outcome"]["status"] == "cancelled" for x in log)
-    ctx.skills.close()
+    ctx.executor.close()
 
 
 def test_status_lines_only_when_something_changes(tmp_path):
@@ -138,8 +138,8 @@ def test_status_lines_only_when_something_changes(tmp_path):
     backend = ScriptedBackend(bag_states(), "upward", transitions=OPEN)
     ctx = make_context(backend, threaded=True)
     out = io.StringIO()
-    result = TrialRunner(load_tree(TREE), ctx, period=0.001, out=out).run()
-    ctx.skills.close()
+    result = TrialLoop(load_tree(TREE), ctx, period=0.001, out=out).run()
+    ctx.executor.close()
     lines = out.getvalue().splitlines()
     assert lines[-1].startswith("success")
     states = [line.split("  ", 1)[1] for line in lines[:-1]]
@@ -162,8 +162,8 @@ def test_an_error_still_writes_result_json_and_stops_the_robot(tmp_path):
     backend = FailingObserve(bag_states(), "upward", transitions=OPEN)
     ctx = make_context(backend, threaded=True)
     with pytest.raises(OSError, match="camera lost"):
-        TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
-    ctx.skills.close()
+        TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
+    ctx.executor.close()
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["status"] == "error" and "camera lost" in data["message"]
     assert backend.stopped >= 1
@@ -173,10 +173,10 @@ def test_an_error_still_writes_result_json_and_stops_the_robot(tmp_path):
 def test_time_limit_halts_the_run(tmp_path):
     backend = ScriptedBackend(bag_states(), "upward", transitions=OPEN, block=True)
     ctx = make_context(backend, threaded=True)
-    result = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, time_limit=0.3, out=None).run()
-    ctx.skills.close()
+    result = TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, time_limit=0.3, out=None).run()
+    ctx.executor.close()
     assert result.status == "timeout"
-    assert ctx.skills.records[0].outcome.status.value == "cancelled"
+    assert ctx.executor.records[0].outcome.status.value == "cancelled"
 
 
 def test_a_timed_out_trial_keeps_its_measures_so_far_and_no_failure_mode(tmp_path):
@@ -184,11 +184,9 @@ def test_a_timed_out_trial_keeps_its_measures_so_far_and_no_failure_mode(tmp_pat
     backend = TruthBackend(bag_states(), "upward", transitions=OPEN, block=True)
     ctx = make_context(backend, threaded=True)
     judge = Judge(backend, objects=2)
-    runner = TrialRunner(
-        load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, time_limit=0.3, out=None, judge=judge
-    )
+    runner = TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, time_limit=0.3, out=None, judge=judge)
     runner.run()
-    ctx.skills.close()
+    ctx.executor.close()
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["status"] == "timeout"
     assert data["failure_mode"] is None and data["open_bag"] is False and data["success_n1"] is False
@@ -209,9 +207,9 @@ class _CtrlC(TruthBackend):
 def test_an_interrupted_trial_has_no_failure_mode(tmp_path):
     backend = _CtrlC(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0)
     ctx = make_context(backend)
-    runner = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None, judge=Judge(backend, 2))
+    runner = TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None, judge=Judge(backend, 2))
     result = runner.run()
-    ctx.skills.close()
+    ctx.executor.close()
     data = json.loads((tmp_path / "result.json").read_text())
     assert result.status == "interrupted" and data["status"] == "interrupted"
     assert data["failure_mode"] is None and data["open_bag"] is False
@@ -227,8 +225,8 @@ def test_a_second_ctrl_c_during_clean_up_still_leaves_a_result(tmp_path, capsys)
 
     backend = TwiceCtrlC(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0)
     ctx = make_context(backend)
-    result = TrialRunner(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
-    ctx.skills.close()
+    result = TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
+    ctx.executor.close()
     assert result.status == "interrupted" and backend.pressed == 2 and backend.stopped >= 1
     assert json.loads((tmp_path / "result.json").read_text())["status"] == "interrupted"
     assert "Ctrl-C again" in capsys.readouterr().err
@@ -239,6 +237,6 @@ def test_spent_budget_ends_as_gave_up_not_success(tmp_path):
         bag_states(), "flat", transitions={"Shake": "flat", "Compress": "flat", "Flip": "sideways"}
     )
     ctx = make_context(backend, threaded=False)
-    result = TrialRunner(load_tree(TREE), ctx, period=0.0, out=None).run()
-    assert result.status == "gave_up" and result.flags["budget_exhausted"] is True
+    result = TrialLoop(load_tree(TREE), ctx, period=0.0, out=None).run()
+    assert result.status == "gave_up" and result.flags.budget_exhausted is True
     assert result.actions == 15 + 3  # the budget's 15, then Pin-Pull, Pin-Pull, Lift

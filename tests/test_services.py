@@ -3,12 +3,15 @@
 import numpy as np
 import pytest
 
-from autobag_bt.backend import CancelToken, Outcome, OutcomeStatus, UnknownBackendError, load_backend
-from autobag_bt.camera import CameraModel
-from autobag_bt.perception import OraclePerception, PerceptionService, load_model
+from autobag_bt.perception.oracle import OraclePerception
+from autobag_bt.perception.registry import load_model
+from autobag_bt.perception.service import PerceptionService
 from autobag_bt.primitives import ALL_PRIMITIVES, Arm, Dilate, Fold, InsertObjects, Lift, PinPull, Recenter, Shake
-from autobag_bt.skills import SkillRunner
-from autobag_bt.workspace import Workspace
+from autobag_bt.robot.backend import CancelToken, Outcome, OutcomeStatus
+from autobag_bt.robot.camera import CameraModel
+from autobag_bt.robot.executor import PrimitiveExecutor
+from autobag_bt.robot.registry import UnknownBackendError, load_backend
+from autobag_bt.robot.workspace import Workspace
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
 
@@ -45,7 +48,7 @@ def test_unknown_backend_lists_registered_and_how_to_register():
 
 def test_workspace_refusal_is_recorded_and_never_sent():
     b = backend()
-    runner = SkillRunner(b, threaded=False)
+    runner = PrimitiveExecutor(b, threaded=False)
     outcome = runner.run(Shake(point=(-500.0, 10.0)), node="test")
     assert outcome.status is OutcomeStatus.REFUSED and "outside the workspace" in outcome.message
     assert b.executed == [] and runner.records[0].outcome is outcome
@@ -53,7 +56,7 @@ def test_workspace_refusal_is_recorded_and_never_sent():
 
 def test_planning_error_sends_the_robot_home_and_goes_on():
     b = backend(outcomes={"Shake": [OutcomeStatus.PLANNING_ERROR]})
-    runner = SkillRunner(b, threaded=False)
+    runner = PrimitiveExecutor(b, threaded=False)
     assert runner.run(Shake(point=(128.0, 128.0))).status is OutcomeStatus.PLANNING_ERROR
     assert b.homed == 1
     assert runner.run(Shake(point=(128.0, 128.0))).ok
@@ -64,14 +67,14 @@ def test_holding_follows_the_latest_report_and_homing_empties_it():
     ctx = make_context(b)
     assert ctx.holding() == frozenset()
     b.holding = frozenset({Arm.LEFT})
-    ctx.skills.run(Shake(point=(128.0, 128.0)))
+    ctx.executor.run(Shake(point=(128.0, 128.0)))
     assert ctx.holding() == {Arm.LEFT}
-    ctx.skills.run(Shake(point=(-500.0, 10.0)))  # refused: never moved, reports nothing
+    ctx.executor.run(Shake(point=(-500.0, 10.0)))  # refused: never moved, reports nothing
     assert ctx.holding() == {Arm.LEFT}
-    outcome = ctx.skills.run(Lift())  # planning error: the protocol sends the robot home
+    outcome = ctx.executor.run(Lift())  # planning error: the protocol sends the robot home
     assert outcome.data["homed"] and outcome.holding == frozenset()
     assert ctx.holding() == frozenset()
-    assert ctx.skills.records[-1].to_dict()["outcome"]["holding"] == []
+    assert ctx.executor.records[-1].to_dict()["outcome"]["holding"] == []
 
 
 def test_holding_is_unknown_hence_none_after_a_fault_or_a_silent_home():
@@ -83,14 +86,14 @@ def test_holding_is_unknown_hence_none_after_a_fault_or_a_silent_home():
     b = Silent(bag_states(), "flat", outcomes={"Lift": [OutcomeStatus.PLANNING_ERROR]})
     b.holding = frozenset({Arm.LEFT})
     ctx = make_context(b)
-    ctx.skills.run(Shake(point=(128.0, 128.0)))
+    ctx.executor.run(Shake(point=(128.0, 128.0)))
     assert ctx.holding() == {Arm.LEFT}
-    assert ctx.skills.run(Lift()).holding == frozenset()  # homed: emptied though unreported
+    assert ctx.executor.run(Lift()).holding == frozenset()  # homed: emptied though unreported
     assert ctx.holding() == frozenset()
-    ctx.skills.run(Shake(point=(128.0, 128.0)))
+    ctx.executor.run(Shake(point=(128.0, 128.0)))
     assert ctx.holding() == {Arm.LEFT}
     b.execute = lambda primitive, cancel: 1 / 0  # a backend bug: a fault, state unknown
-    assert ctx.skills.run(Shake(point=(128.0, 128.0))).status is OutcomeStatus.FAULT
+    assert ctx.executor.run(Shake(point=(128.0, 128.0))).status is OutcomeStatus.FAULT
     assert ctx.holding() == frozenset()
 
 
@@ -99,7 +102,7 @@ def test_backend_exception_becomes_a_fault_outcome():
         def execute(self, primitive, cancel: CancelToken) -> Outcome:
             raise RuntimeError("controller lost")
 
-    runner = SkillRunner(Broken(bag_states(), "flat"), threaded=True)
+    runner = PrimitiveExecutor(Broken(bag_states(), "flat"), threaded=True)
     outcome = runner.run(Shake(point=(128.0, 128.0)))
     runner.close()
     assert outcome.status is OutcomeStatus.FAULT and "controller lost" in outcome.message
@@ -107,7 +110,7 @@ def test_backend_exception_becomes_a_fault_outcome():
 
 def test_one_primitive_at_a_time():
     b = backend(block=True)
-    runner = SkillRunner(b, threaded=True)
+    runner = PrimitiveExecutor(b, threaded=True)
     runner.start(Shake(point=(128.0, 128.0)), node="first")
     with pytest.raises(RuntimeError, match="still running"):
         runner.start(Shake(point=(128.0, 128.0)), node="second")
@@ -182,7 +185,7 @@ def test_a_new_primitive_waits_for_a_cancelled_one_to_wind_down():
             return Outcome(OutcomeStatus.CANCELLED)
 
     b = SlowStop(bag_states(), "flat")
-    runner = SkillRunner(b, threaded=True)
+    runner = PrimitiveExecutor(b, threaded=True)
     first = runner.start(Shake(point=(128.0, 128.0)), node="first")
     th.Event().wait(0.05)
     first.cancel()

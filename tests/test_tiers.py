@@ -52,9 +52,9 @@ def test_classify(tilt, side, area, handles, tier, why):
 def test_a_large_but_elongated_opening_is_tier_1_as_the_controller_would_not_insert():
     # A 100 x 30 px rim outline: A_CH 99 * 29 / 5000 = 0.57 (past A2) but E_CH ~3.4 (past
     # E2 = 2.88), so OpeningReady says no and Stage 2 has work to do: tier 1, not "open".
-    from autobag_bt.metrics import compute_metrics
     from autobag_bt.params import PAPER
-    from autobag_bt.perception import Segmentation
+    from autobag_bt.perception.metrics import compute_metrics
+    from autobag_bt.perception.segmentation import Segmentation
 
     lab = labels(0, 4_000)
     lab[lab == 2] = 1
@@ -72,8 +72,8 @@ def test_a_large_but_elongated_opening_is_tier_1_as_the_controller_would_not_ins
 
 def test_classify_measures_a_ch_like_the_controller():
     # The metrics service's A_CH and S of the same labels, not the mesh's projection.
-    from autobag_bt.metrics import compute_metrics
-    from autobag_bt.perception import Segmentation
+    from autobag_bt.perception.metrics import compute_metrics
+    from autobag_bt.perception.segmentation import Segmentation
 
     lab = labels(32, 4_000)
     report = classify(state(10), lab, CAL)

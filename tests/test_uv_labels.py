@@ -1,11 +1,11 @@
-"""Colour-threshold labelling of UV frames (autobag_bt.uv_labels) on synthetic images drawn with OpenCV."""
+"""Colour-threshold labelling of UV frames (autobag_bt.perception.uv_labels) on synthetic images drawn with OpenCV."""
 
 import cv2
 import numpy as np
 import pytest
 
-from autobag_bt.perception import SegClass
-from autobag_bt.uv_labels import (
+from autobag_bt.perception.segmentation import SegClass
+from autobag_bt.perception.uv_labels import (
     DEFAULT_THRESHOLDS,
     LabelThresholds,
     bag_mask_from_rgb,

@@ -4,7 +4,7 @@ import py_trees
 from py_trees.common import Status
 
 from autobag_bt.cli import main
-from autobag_bt.loader import load_tree, validate_file
+from autobag_bt.tree.loader import load_tree, validate_file
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
 XML = "trees/stage2.xml"

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 import py_trees
 import pytest
 
-from autobag_bt import nodes
+from autobag_bt.tree import nodes
 
 from .probes import PROBES, Counted, ProbeGuard, ProbeLeaf
 

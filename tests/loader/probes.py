@@ -8,7 +8,7 @@ from pathlib import Path
 import py_trees
 from py_trees.ports import BehaviourWithPorts, PortInformation, PortsMixin
 
-from autobag_bt.nodes import NodeKind, ParamInfo
+from autobag_bt.tree.nodes import NodeKind, ParamInfo
 
 FIXTURES = Path(__file__).parent / "fixtures"
 

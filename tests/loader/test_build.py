@@ -6,7 +6,7 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from autobag_bt.loader import TreeFileError, load_tree, read_tree_spec, validate_file
+from autobag_bt.tree.loader import TreeFileError, load_tree, read_tree_spec, validate_file
 
 from .probes import FIXTURES, ProbeCheck, ProbeGuard, ProbeLeaf
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from autobag_bt.loader import TreeError, TreeFileError, load_tree, validate_file
+from autobag_bt.tree.loader import TreeError, TreeFileError, load_tree, validate_file
 
 from .probes import FIXTURES, marked_line
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from autobag_bt.loader import load_tree, validate_file
+from autobag_bt.tree.loader import load_tree, validate_file
 
 
 def write(path: Path, text: str) -> Path:

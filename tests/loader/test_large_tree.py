@@ -6,7 +6,7 @@ shared machine while nothing was wrong).
 
 from __future__ import annotations
 
-from autobag_bt.loader import load_tree, validate_file
+from autobag_bt.tree.loader import load_tree, validate_file
 from tests.big_tree import GROUPS, sixty_one_node_tree
 
 

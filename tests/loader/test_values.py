@@ -6,8 +6,8 @@ import enum
 
 from py_trees.ports import PortInformation
 
-from autobag_bt.loader.values import check_value, constant_key, survives_port_constant
-from autobag_bt.nodes import ParamInfo
+from autobag_bt.tree.loader.values import check_value, constant_key, survives_port_constant
+from autobag_bt.tree.nodes import ParamInfo
 
 
 class Side(enum.Enum):

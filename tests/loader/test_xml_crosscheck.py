@@ -7,7 +7,7 @@ from py_trees.parsers.behaviour_tree_xml import parse_behaviour_tree_xml
 from py_trees.ports import PortsMixin
 from py_trees.ports_utils import get_base_name
 
-from autobag_bt.loader import load_tree
+from autobag_bt.tree.loader import load_tree
 
 from .probes import FIXTURES, PROBES
 

@@ -4,7 +4,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from autobag_bt.backend import CancelToken  # noqa: E402
+from autobag_bt.robot.backend import CancelToken  # noqa: E402
 from sim.backend import MujocoBackend  # noqa: E402
 
 

@@ -7,9 +7,10 @@ import pytest
 
 import sim.backend
 import sim.tiers
-from autobag_bt.backend import Backend, CancelToken, OutcomeStatus, load_backend
-from autobag_bt.perception import SegClass
+from autobag_bt.perception.segmentation import SegClass
 from autobag_bt.primitives import Dilate, InsertObjects, Recenter, Shake
+from autobag_bt.robot.backend import Backend, CancelToken, OutcomeStatus
+from autobag_bt.robot.registry import load_backend
 from sim.backend import TierMismatchError
 from sim.bag import get_bag
 from sim.control import REST_HOLD
@@ -207,7 +208,7 @@ def test_cancel_stops_the_primitive(backend):
 
 
 def test_motion_frames_are_recorded_at_the_simulated_rate_and_drained(backend):
-    from autobag_bt.backend import MotionSource
+    from autobag_bt.robot.capabilities import MotionSource
 
     assert isinstance(backend, MotionSource)
     backend.reset(seed=0, tier=2)

@@ -5,7 +5,7 @@ import collections
 import numpy as np
 import pytest
 
-from autobag_bt.perception import SegClass
+from autobag_bt.perception.segmentation import SegClass
 from sim.bag import (
     BAGS,
     HANDLE_MATERIAL,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from autobag_bt.params import PAPER
-from autobag_bt.perception import SegClass
+from autobag_bt.perception.segmentation import SegClass
 
 pytestmark = pytest.mark.sim
 

@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from autobag_bt.backend import load_backend
-from autobag_bt.perception import SegClass
+from autobag_bt.perception.segmentation import SegClass
+from autobag_bt.robot.registry import load_backend
 from sim.bag import get_bag
 from sim.render import SceneRenderer
 from sim.scene import BAG_FLEX, HANDLE_FLEX, build_scene, flex_parts

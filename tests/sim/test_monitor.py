@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from autobag_bt.backend import CancelToken, OutcomeStatus
+from autobag_bt.robot.backend import CancelToken, OutcomeStatus
 from sim.bag import get_bag
 from sim.demo import demo_primitive
 from sim.monitor import MonitorLimits, PhysicsError, PhysicsMonitor

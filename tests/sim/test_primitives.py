@@ -7,10 +7,10 @@ primitive through :meth:`MujocoBackend.execute` and asserts on the bag's geometr
 import numpy as np
 import pytest
 
-from autobag_bt.backend import OutcomeStatus
-from autobag_bt.metrics import compute_metrics
-from autobag_bt.perception import SegClass, Segmentation
+from autobag_bt.perception.metrics import compute_metrics
+from autobag_bt.perception.segmentation import SegClass, Segmentation
 from autobag_bt.primitives import Arm
+from autobag_bt.robot.backend import OutcomeStatus
 from sim.backend import MujocoBackend, pixel_of
 from sim.demo import demo_primitive, hold_handles, opening_axes, opening_pixel
 from sim.metrics import self_intersections

@@ -10,8 +10,8 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from autobag_bt.perception import SegClass  # noqa: E402
-from autobag_bt.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv  # noqa: E402
+from autobag_bt.perception.segmentation import SegClass  # noqa: E402
+from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv  # noqa: E402
 from sim.render import (  # noqa: E402
     CLEAN_UV,
     FILM_MATERIAL,

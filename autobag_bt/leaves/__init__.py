@@ -1,5 +1,0 @@
-"""Leaves of the AutoBag tree: conditions and actions (importing registers them)."""
-
-from autobag_bt.leaves import actions, conditions
-
-__all__ = ["actions", "conditions"]

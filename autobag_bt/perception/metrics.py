@@ -1,0 +1,205 @@
+"""Bag opening metrics: S, A_CH and E_CH from one segmentation (Method, Bag Opening Metrics).
+
+The paper measures the opening on the convex hull ``CH`` of the pixels the perception
+model labels as rim:
+
+* :math:`S`, the bag's pixel area over its area laid flat (Stage 1's test);
+* :math:`A_{CH}`, the area of ``CH`` over the largest hull measured on a bag opened by
+  hand (:class:`~autobag_bt.robot.backend.BagCalibration`);
+* :math:`E_{CH}`, the ratio of the PCA major and minor axes of ``CH``.
+
+PCA of the hull is taken over the *filled* hull region, computed exactly from the hull
+polygon's second moments (``cv2.moments`` on the polygon): for an elliptical opening with
+semi-axes ``a >= b`` this gives ``E_CH = a / b``, and it is the ellipse with these axes
+that the paper overlays in Fig. 6. ``docs/metrics.md`` gives the reasons and the rules for
+degenerate input. In short: no bag gives ``S = 0``; a rim whose hull has no area (no rim,
+one pixel, two pixels, pixels on a line) gives ``A_CH = 0`` and ``E_CH = inf`` ("not
+round", so every ``E_CH < E`` test fails) and ``valid = False``. No field is ever NaN.
+
+All points are image pixels ``(u, v)`` = (column, row); directions are unit vectors in
+that frame (``v`` points down the image).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+import cv2
+import numpy as np
+
+from autobag_bt.perception.segmentation import Segmentation
+from autobag_bt.primitives import Pixel
+from autobag_bt.robot.backend import BagCalibration
+
+Direction = tuple[float, float]
+"""A unit vector ``(du, dv)`` in the image frame."""
+
+
+@dataclass(frozen=True, eq=False)
+class BagMetrics:
+    """The opening metrics of one frame, and the geometry they come from.
+
+    Attributes:
+        area_ratio: :math:`S`, bag pixels (bag, rim and handle classes) over
+            ``max_area_px``. 0 when no bag is visible; may exceed 1 if the calibration
+            underestimates the flat bag.
+        hull_area_ratio: :math:`A_{CH}`, area (px^2) of the rim's convex hull over
+            ``max_rim_hull_px``. 0 when the hull has no area.
+        elongation: :math:`E_{CH}`, ratio of the PCA major and minor axes of the filled
+            rim hull, :math:`\\sqrt{\\lambda_1 / \\lambda_2}` for the eigenvalues
+            :math:`\\lambda_1 \\ge \\lambda_2` of its second-moment matrix; at least 1.
+            ``math.inf`` when the hull has no area.
+        bag_pixels: Number of bag, rim and handle pixels.
+        rim_pixels: Number of rim pixels.
+        handle_pixels: Number of handle pixels.
+        hull_area_px: Area of the rim hull in px^2 (``cv2.contourArea``).
+        rim_hull: ``(N, 2)`` float hull vertices (``cv2.convexHull`` order), read-only;
+            ``None`` without rim. With fewer than 3 non-collinear rim pixels it holds
+            the 1 or 2 extreme points and :attr:`hull_area_px` is 0.
+        opening_centre: Centroid of the filled hull, the centre of the opening
+            (Dilate, insertion); ``None`` when the hull has no area.
+        rim_centroid: Mean of the rim pixels; ``None`` without rim.
+        bag_centroid: Mean of the bag pixels; ``None`` without bag. It may lie off the
+            bag (a C-shaped bag); :func:`autobag_bt.perception.grasping.bag_centre` gives one on it.
+        major_axis: Unit direction of the hull's PCA major axis, with ``du > 0`` (or
+            ``dv > 0`` when vertical); ``None`` when the hull has no area.
+        minor_axis: Unit direction of the minor axis, perpendicular to the major one,
+            same sign rule; ``None`` when the hull has no area.
+        major_axis_length: Full major axis length (px) of the ellipse with the hull's
+            second moments, :math:`4 \\sqrt{\\lambda_1}`; 0 when the hull has no area.
+        minor_axis_length: Same for the minor axis, :math:`4 \\sqrt{\\lambda_2}`.
+        valid: Whether both a bag and a rim hull with area were seen, i.e. whether
+            :attr:`hull_area_ratio`, :attr:`elongation` and the opening geometry
+            describe an opening.
+        reason: Why not :attr:`valid` (``""`` when valid).
+
+    """
+
+    area_ratio: float
+    hull_area_ratio: float
+    elongation: float
+    bag_pixels: int
+    rim_pixels: int
+    handle_pixels: int
+    hull_area_px: float
+    rim_hull: np.ndarray | None
+    opening_centre: Pixel | None
+    rim_centroid: Pixel | None
+    bag_centroid: Pixel | None
+    major_axis: Direction | None
+    minor_axis: Direction | None
+    major_axis_length: float
+    minor_axis_length: float
+    valid: bool
+    reason: str
+
+    def __post_init__(self) -> None:
+        bad = [f.name for f in fields(self) if _has_nan(getattr(self, f.name))]
+        if bad:
+            raise ValueError(f"BagMetrics would carry NaN in {', '.join(bad)}; this is a bug in compute_metrics")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly form for run logs (``inf`` stays a float: ``json`` writes ``Infinity``)."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else (list(v) if isinstance(v, tuple) else v)
+        return out
+
+
+def _has_nan(v: object) -> bool:
+    if isinstance(v, float):
+        return math.isnan(v)
+    if isinstance(v, tuple):
+        return any(_has_nan(x) for x in v)
+    if isinstance(v, np.ndarray):
+        return bool(np.isnan(v).any())
+    return False
+
+
+def _centroid(m: dict[str, float]) -> Pixel:
+    return (m["m10"] / m["m00"], m["m01"] / m["m00"])
+
+
+def _canonical(d: np.ndarray) -> Direction:
+    """Unit vector with the sign fixed so that du > 0, or dv > 0 when du is 0."""
+    d = d / np.linalg.norm(d)
+    if d[0] < -1e-12 or (abs(d[0]) <= 1e-12 and d[1] < 0):
+        d = -d
+    return (float(d[0]) + 0.0, float(d[1]) + 0.0)
+
+
+def compute_metrics(seg: Segmentation, calibration: BagCalibration) -> BagMetrics:
+    """Compute S, A_CH and E_CH for one segmentation.
+
+    Args:
+        seg: The frame's segmentation.
+        calibration: The bag's normalisers (flat area, largest hand-opened rim hull).
+
+    Returns:
+        The metrics; see :class:`BagMetrics` for the degenerate-input rules.
+
+    """
+    labels = seg.labels
+    rim_mask = seg.rim.view(np.uint8)
+    bag_pixels = int(np.count_nonzero(labels))
+    rim_pixels = int(np.count_nonzero(rim_mask))
+    handle_pixels = int(np.count_nonzero(seg.handles))
+
+    bag_centroid = None
+    if bag_pixels:
+        bag_centroid = _centroid(cv2.moments(seg.bag.view(np.uint8)))  # a 0/1 image: these are pixel moments
+
+    rim_hull = opening_centre = rim_centroid = major = minor = None
+    hull_area = 0.0
+    elongation = math.inf
+    major_len = minor_len = 0.0
+    if rim_pixels:
+        pts = cv2.findNonZero(rim_mask).reshape(-1, 2)
+        cu, cv = pts.mean(axis=0)
+        rim_centroid = (float(cu), float(cv))
+        hull = cv2.convexHull(pts)
+        hull_area = float(cv2.contourArea(hull))
+        rim_hull = hull.reshape(-1, 2).astype(np.float64)
+        rim_hull.flags.writeable = False
+        if hull_area > 0.0:
+            m = cv2.moments(hull)
+            opening_centre = _centroid(m)
+            cov = np.array([[m["mu20"], m["mu11"]], [m["mu11"], m["mu02"]]]) / m["m00"]
+            evals, evecs = np.linalg.eigh(cov)  # ascending
+            lam_minor, lam_major = max(float(evals[0]), 0.0), float(evals[1])
+            major, minor = _canonical(evecs[:, 1]), _canonical(evecs[:, 0])
+            major_len, minor_len = 4.0 * math.sqrt(lam_major), 4.0 * math.sqrt(lam_minor)
+            elongation = math.sqrt(lam_major / lam_minor) if lam_minor > 0.0 else math.inf
+
+    if not bag_pixels:
+        valid, reason = False, "no bag pixels"
+    elif not rim_pixels:
+        valid, reason = False, "no rim pixels"
+    elif hull_area <= 0.0:
+        n = len(rim_hull)
+        valid, reason = False, f"rim hull has no area ({rim_pixels} rim px, {n} hull point{'s' * (n != 1)})"
+    else:
+        valid, reason = True, ""
+
+    return BagMetrics(
+        area_ratio=bag_pixels / calibration.max_area_px,
+        hull_area_ratio=hull_area / calibration.max_rim_hull_px,
+        elongation=elongation,
+        bag_pixels=bag_pixels,
+        rim_pixels=rim_pixels,
+        handle_pixels=handle_pixels,
+        hull_area_px=hull_area,
+        rim_hull=rim_hull,
+        opening_centre=opening_centre,
+        rim_centroid=rim_centroid,
+        bag_centroid=bag_centroid,
+        major_axis=major,
+        minor_axis=minor,
+        major_axis_length=major_len,
+        minor_axis_length=minor_len,
+        valid=valid,
+        reason=reason,
+    )

@@ -1,0 +1,346 @@
+"""Action leaves: one per primitive (Method, Action Primitives; Appendix).
+
+Each leaf picks its grasp points with :mod:`autobag_bt.perception.grasping` from the current
+segmentation, as the Appendix prescribes for AutoBag execution, and builds one typed
+primitive. The ``grasp`` parameter switches to the data-collection sampling rules.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+from py_trees.common import Status
+
+from autobag_bt.params import PAPER
+from autobag_bt.perception import grasping
+from autobag_bt.primitives import (
+    Arm,
+    Compress,
+    Dilate,
+    Flip,
+    Fold,
+    InsertObjects,
+    Lift,
+    PinPull,
+    Pixel,
+    Primitive,
+    Recenter,
+    Rotate,
+    Shake,
+)
+from autobag_bt.tree.leaves.base import PrimitiveAction
+from autobag_bt.tree.nodes import NodeKind, ParamInfo, register_node
+
+P = PAPER
+
+
+def _height(default: float, doc: str = "Lift height.") -> ParamInfo:
+    return ParamInfo(float, default_value=default, minimum=0.0, maximum=0.7, unit="m", description=doc)
+
+
+def _angle(default: float, doc: str) -> ParamInfo:
+    return ParamInfo(float, default_value=default, minimum=-7.0, maximum=7.0, unit="rad", description=doc)
+
+
+def _grasp(default: str, *choices: str) -> ParamInfo:
+    return ParamInfo(
+        str, default_value=default, choices=(default, *choices), description="Grasp-point rule (Appendix)."
+    )
+
+
+@register_node(NodeKind.ACTION, name="Recenter")
+class RecenterAction(PrimitiveAction):
+    """Recenter: grasp the bag centre, lift, move it to the workspace centre. Not counted by the budget."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {"lift_height": _height(P.recenter.lift_height)}
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        seg = self.ctx.segmentation()
+        return Recenter(point=grasping.bag_centre(seg), lift_height=self.get_input("lift_height"))
+
+
+@register_node(NodeKind.ACTION, name="Rotate")
+class RotateAction(PrimitiveAction):
+    """Rotate about z at the bag centre.
+
+    ``align_minor_axis`` (Stage 2) turns the opening's minor axis onto the image's
+    horizontal axis; ``random`` (data collection) samples the grasp on the bag and gamma
+    uniformly in [-pi, pi].
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "mode": ParamInfo(str, default_value="align_minor_axis", choices=("align_minor_axis", "random")),
+        "lift_height": _height(P.rotate.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        seg, h = self.ctx.segmentation(), self.get_input("lift_height")
+        if self.get_input("mode") == "random":
+            gamma = float(self.ctx.rng.uniform(-math.pi, math.pi))
+            return Rotate(point=grasping.sample_on_bag(seg, self.ctx.rng), gamma=gamma, lift_height=h)
+        gamma = grasping.rotation_to_align_minor_axis(self.ctx.metrics(), self.ctx.camera)
+        return Rotate(point=grasping.bag_centre(seg), gamma=gamma, lift_height=h)
+
+
+@register_node(NodeKind.ACTION, name="Shake")
+class ShakeAction(PrimitiveAction):
+    """Shake: grasp a handle centre (else a boundary point), lift, k_s wrist shakes, swing down."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "grasp": _grasp("handle_or_boundary", "boundary"),
+        "repetitions": ParamInfo(int, default_value=P.shake.repetitions, minimum=1, maximum=20, description="k_s."),
+        "amplitude": _angle(P.shake.amplitude, "Wrist amplitude l."),
+        "frequency": ParamInfo(float, default_value=P.shake.frequency, minimum=0.05, maximum=3.0, unit="Hz"),
+        "lift_height": _height(P.shake.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        seg, rng = self.ctx.segmentation(), self.ctx.rng
+        point = (
+            grasping.shake_point(seg, rng)
+            if self.get_input("grasp") == "handle_or_boundary"
+            else grasping.sample_on_boundary(seg, rng)
+        )
+        return Shake(
+            point=point,
+            repetitions=self.get_input("repetitions"),
+            amplitude=self.get_input("amplitude"),
+            frequency=self.get_input("frequency"),
+            lift_height=self.get_input("lift_height"),
+        )
+
+
+@register_node(NodeKind.ACTION, name="Fold")
+class FoldAction(PrimitiveAction):
+    """Fold: grasp a boundary point, lift, move outward by d, then inward and down (data collection only)."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "distance": ParamInfo(float, default_value=P.fold.distance, minimum=0.0, maximum=0.5, unit="m"),
+        "lift_height": _height(P.fold.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        point = grasping.sample_on_boundary(self.ctx.segmentation(), self.ctx.rng)
+        return Fold(point=point, distance=self.get_input("distance"), lift_height=self.get_input("lift_height"))
+
+
+@register_node(NodeKind.ACTION, name="Compress")
+class CompressAction(PrimitiveAction):
+    """Compress: grasp the bottom centre at angle alpha, lift and press down k_c times."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "grasp": _grasp("bottom", "uniform"),
+        "repetitions": ParamInfo(int, default_value=P.compress.repetitions, minimum=1, maximum=20, description="k_c."),
+        "pause": ParamInfo(float, default_value=P.compress.pause, minimum=0.0, maximum=10.0, unit="s"),
+        "alpha": _angle(P.compress.alpha, "Grasp angle with the horizontal."),
+        "lift_height": _height(P.compress.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        seg = self.ctx.segmentation()
+        point = (
+            grasping.compress_point(seg)
+            if self.get_input("grasp") == "bottom"
+            else grasping.sample_on_bag(seg, self.ctx.rng)
+        )
+        return Compress(
+            point=point,
+            repetitions=self.get_input("repetitions"),
+            pause=self.get_input("pause"),
+            alpha=self.get_input("alpha"),
+            lift_height=self.get_input("lift_height"),
+        )
+
+
+@register_node(NodeKind.ACTION, name="Flip")
+class FlipAction(PrimitiveAction):
+    """Flip: grasp the left and right ends of the bag, lift, rotate both grippers 180 deg, place."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "alpha": _angle(P.flip.alpha, "Grasp angle with the horizontal."),
+        "lift_height": _height(P.flip.lift_height),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        left, right = grasping.flip_points(self.ctx.segmentation())
+        return Flip(left=left, right=right, alpha=self.get_input("alpha"), lift_height=self.get_input("lift_height"))
+
+
+@register_node(NodeKind.ACTION, name="Dilate")
+class DilateAction(PrimitiveAction):
+    """Dilate: both grippers at the opening centre, spread apart along theta by d each (Stage 2)."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "alpha": _angle(P.dilate.alpha, "Gripper angle with the horizontal."),
+        "theta": _angle(P.dilate.theta, "Spread direction in the table plane."),
+        "distance": ParamInfo(float, default_value=P.dilate.distance, minimum=0.0, maximum=0.3, unit="m"),
+        "torque_limit": ParamInfo(float, default_value=P.dilate.torque_limit, minimum=0.0, maximum=5.0, unit="N m"),
+        "offset": ParamInfo(float, default_value=P.dilate.offset, minimum=0.0, maximum=0.1, unit="m"),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        offset_px = self.ctx.metres_to_pixels(self.get_input("offset"))
+        left, right = grasping.dilate_points(self.ctx.segmentation(), self.ctx.metrics(), offset_px)
+        return Dilate(
+            left=left,
+            right=right,
+            alpha=self.get_input("alpha"),
+            theta=self.get_input("theta"),
+            distance=self.get_input("distance"),
+            torque_limit=self.get_input("torque_limit"),
+        )
+
+
+@register_node(NodeKind.ACTION, name="PinPull")
+class PinPullAction(PrimitiveAction):
+    """Pin-Pull: pin one handle (or bag end), grasp the other with ``pull_arm`` and lift to h.
+
+    The paper's points (:func:`~autobag_bt.perception.grasping.pin_pull_points`): both handle
+    centres, or the bag's two ends when fewer than two handles are in view. After the
+    first Pin-Pull its gripper hides the handle it holds; when the backend reports that
+    the other gripper holds the bag, a lone handle in view is the free one and is pulled
+    instead of a bag end (which may lie beside the held gripper), and the holding gripper
+    pins by holding (no pin point: it does not move, so its point is not checked either).
+    A point out of the workspace's reach (the bag pushed to or over the table's edge)
+    moves in, on the bag and at most halfway, until it is within reach
+    (:func:`~autobag_bt.perception.grasping.first_reachable`): the pull point toward the pin point
+    (toward the bag's centre when the other gripper holds), then the pin point toward the
+    pull point; a handle's reachable part holds the bag as well as its centre (in the sim
+    an insertion left handles 1-3 cm beyond reach). A pin point with nothing within reach
+    on the way is left out and the pull goes unpinned (the bag in a corner of the table,
+    tier-1 seed 1): a lift without the pin's stretch, where refusing it would end the
+    trial without one. If ``pull_arm`` already holds the bag
+    (a retried lift whose second pull failed without homing), nothing is sent and the
+    leaf succeeds.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "pull_arm": ParamInfo(str, default_value="left", choices=("left", "right"), description="Arm that pulls."),
+        "height": _height(P.pin_pull.height, "Pull height h."),
+        "torque_limit": ParamInfo(float, default_value=P.pin_pull.torque_limit, minimum=0.0, maximum=5.0, unit="N m"),
+    }
+
+    def satisfied(self) -> str | None:  # noqa: D102
+        arm = Arm(self.get_input("pull_arm"))
+        return f"the {arm.value} gripper already holds the bag" if arm in self.ctx.holding() else None
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        seg = self.ctx.segmentation()
+        pts = grasping.pin_pull_points(seg)
+        arm = Arm(self.get_input("pull_arm"))
+        pull, pin = (pts.left_point, pts.right_point) if arm is Arm.LEFT else (pts.right_point, pts.left_point)
+        holding = arm.other in self.ctx.holding()
+        if holding and pts.source != "handles":
+            free = grasping.visible_handles(seg)
+            if free:
+                pull = free[0].centre
+        ws, camera, bag = self.ctx.backend.workspace, self.ctx.camera, seg.bag
+
+        def in_reach(p: Pixel) -> bool:
+            return ws.contains(*camera.pixel_to_table(p))
+
+        def reachable(p: Pixel) -> bool:
+            return grasping.on_mask(bag, p) and in_reach(p)
+
+        # A pull point beyond reach (the bag pushed to the table's edge) is taken in toward
+        # the other end, or the bag's centre when the other gripper holds; then a pin point
+        # off the bag or beyond reach toward the pull. A pin beyond reach with no reachable
+        # point on the way is left out: the pull alone (refused, there would be no lift).
+        if not in_reach(pull):
+            inward = grasping.bag_centre(seg) if holding else pin
+            pull = grasping.first_reachable(pull, inward, reachable) or pull
+        pin_point: Pixel | None = None
+        if not holding:
+            pin_point = grasping.first_reachable(pin, pull, reachable)
+            if pin_point is None and in_reach(pin):
+                pin_point = pin  # in reach but off the bag all the way: the paper's point as it is
+        return PinPull(
+            pin=pin_point,
+            pull=pull,
+            pull_arm=arm,
+            height=self.get_input("height"),
+            torque_limit=self.get_input("torque_limit"),
+        )
+
+
+@register_node(NodeKind.ACTION, name="InsertObjects")
+class InsertObjectsAction(PrimitiveAction):
+    """Insert objects: split the rim hull into one region per object and drop each at its region's centre."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "count": ParamInfo(int, default_value=P.protocol.objects, minimum=1, maximum=4, description="Objects."),
+        "release_height": _height(P.insert.release_height, "Release height."),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        targets = grasping.insertion_targets(self.ctx.metrics(), self.get_input("count"))
+        return InsertObjects(targets=tuple(targets), release_height=self.get_input("release_height"))
+
+
+@register_node(NodeKind.ACTION, name="InsertNextObject")
+class InsertNextObjectAction(PrimitiveAction):
+    """Insert the next object, aimed from the current frame; under a Repeat, one object per action.
+
+    The closed-loop form of InsertObjects: the regions are the same (the rim hull cut into
+    ``count`` slabs along its major axis), but each object's is cut from the frame seen
+    just before it goes in, so it follows the opening when an earlier object has pushed
+    the bag (in the sim a first bottle moved standing tier-1 bags 4-75 cm, and a second
+    aimed from the first frame met the rim). Object ``k`` is the ``k``-th known pose (``k``
+    the objects this leaf has inserted since ``setup``); the first takes region 0 and each
+    later one the region farthest from where the earlier ones went in, carried with the
+    opening (:func:`~autobag_bt.perception.grasping.next_insertion_target`). A primitive that does
+    not end done leaves ``k`` as it was. With all ``count`` inserted there is nothing to do.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "count": ParamInfo(
+            int, default_value=P.protocol.objects, minimum=1, maximum=4, description="Objects sharing the opening."
+        ),
+        "release_height": _height(P.insert.release_height, "Release height."),
+    }
+
+    def __init__(self, name: str = "", **kwargs: Any) -> None:
+        super().__init__(name=name, **kwargs)
+        self.taken: list[Pixel] = []
+        self._aim: Pixel | None = None
+
+    @property
+    def inserted(self) -> int:
+        """Objects this leaf has inserted (primitives that ended done) since ``setup``."""
+        return len(self.taken)
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the context; no object inserted yet."""
+        super().setup(**kwargs)
+        self.taken = []
+
+    def satisfied(self) -> str | None:  # noqa: D102
+        count = self.get_input("count")
+        return f"all {count} objects inserted" if self.inserted >= count else None
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        m = self.ctx.metrics()
+        target = grasping.next_insertion_target(m, self.get_input("count"), self.taken)
+        self._aim = grasping.insertion_offset(m, target)
+        return InsertObjects(
+            targets=(target,), release_height=self.get_input("release_height"), first_object=self.inserted
+        )
+
+    def update(self) -> Status:
+        """Poll the primitive; a done one moves on to the next object."""
+        status = super().update()
+        if status == Status.SUCCESS and self.handle is not None and self._aim is not None:
+            self.taken.append(self._aim)
+            self._aim = None
+        return status
+
+
+@register_node(NodeKind.ACTION, name="Lift")
+class LiftAction(PrimitiveAction):
+    """Lift: raise both grippers (holding the handles after Pin-Pull) to the lift height."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {"height": _height(P.lift.height, "Final height.")}
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        return Lift(height=self.get_input("height"))

@@ -1,0 +1,110 @@
+"""Condition leaves of the AutoBag flowchart (Method, AutoBag Algorithm; Fig. 4)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from autobag_bt.params import PAPER
+from autobag_bt.perception.grasping import bag_offset, visible_handles
+from autobag_bt.tree.leaves.base import Condition
+from autobag_bt.tree.nodes import NodeKind, ParamInfo, register_node
+
+_T = PAPER.thresholds
+
+_RATIO = {"minimum": 0.0, "maximum": 10.0}
+
+
+@register_node(NodeKind.CONDITION)
+class BagAreaBelow(Condition):
+    """Bag area ratio S below a threshold (Stage 1: shake to expand when S < S1).
+
+    S is the bag's pixel area divided by its area laid flat.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "threshold": ParamInfo(float, default_value=_T.S1, description="S^(1).", **_RATIO),
+    }
+
+    def check(self) -> tuple[bool, str]:  # noqa: D102
+        s, t = self.ctx.metrics().area_ratio, self.get_input("threshold")
+        return s < t, f"S={s:.3f} {'<' if s < t else '>='} {t:.3f}"
+
+
+class _OpeningCheck(Condition):
+    """A_CH >= min_hull_area and E_CH <= max_elongation."""
+
+    def check(self) -> tuple[bool, str]:  # noqa: D102
+        m = self.ctx.metrics()
+        a_min, e_max = self.get_input("min_hull_area"), self.get_input("max_elongation")
+        holds = m.hull_area_ratio >= a_min and m.elongation <= e_max
+        return holds, f"A_CH={m.hull_area_ratio:.3f} (>= {a_min}), E_CH={m.elongation:.2f} (<= {e_max})"
+
+
+@register_node(NodeKind.CONDITION)
+class UpwardOpening(_OpeningCheck):
+    """An upward-oriented opening likely exists: A_CH >= A1 and E_CH <= E1 (end of Stage 1)."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "min_hull_area": ParamInfo(float, default_value=_T.A1, description="A_CH^(1).", **_RATIO),
+        "max_elongation": ParamInfo(float, default_value=_T.E1, description="E_CH^(1).", minimum=1.0),
+    }
+
+
+@register_node(NodeKind.CONDITION)
+class OpeningReady(_OpeningCheck):
+    """The opening is large and round enough to insert: A_CH >= A2 and E_CH <= E2 (end of Stage 2)."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "min_hull_area": ParamInfo(float, default_value=_T.A2, description="A_CH^(2).", **_RATIO),
+        "max_elongation": ParamInfo(float, default_value=_T.E2, description="E_CH^(2).", minimum=1.0),
+    }
+
+
+@register_node(NodeKind.CONDITION)
+class HandlesVisible(Condition):
+    """At least one handle is visible: a connected handle region of at least ``min_pixels``.
+
+    The same rule as the grasp selection of Shake and Pin-Pull, so "visible" means "graspable".
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "min_pixels": ParamInfo(int, default_value=_T.handle_min_pixels, minimum=1, unit="px"),
+    }
+
+    def check(self) -> tuple[bool, str]:  # noqa: D102
+
+        handles = visible_handles(self.ctx.segmentation(), self.get_input("min_pixels"))
+        return bool(handles), f"{len(handles)} handle(s) of >= {self.get_input('min_pixels')} px"
+
+
+@register_node(NodeKind.CONDITION)
+class BagOffCentre(Condition):
+    """The bag's centroid is farther than ``max_offset`` from the workspace centre (or no bag is seen)."""
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "max_offset": ParamInfo(float, default_value=_T.off_centre, minimum=0.0, maximum=1.0, unit="m"),
+    }
+
+    def check(self) -> tuple[bool, str]:  # noqa: D102
+
+        off = bag_offset(self.ctx.segmentation(), self.ctx.camera)
+        limit = self.get_input("max_offset")
+        if off is None:
+            return True, "no bag in view"
+        return off > limit, f"bag centre {off * 100:.1f} cm from centre (limit {limit * 100:.1f} cm)"
+
+
+@register_node(NodeKind.LEAF)
+class GiveUp(Condition):
+    """Record that the tree gave up (``context.flags.gave_up = reason``) and succeed, so the formal lift can follow.
+
+    The run's status is then ``gave_up`` rather than ``success``, and the exit code 1.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "reason": ParamInfo(str, default_value="bag not opened within the action budget", description="Why."),
+    }
+
+    def check(self) -> tuple[bool, str]:  # noqa: D102
+        self.ctx.flags.gave_up = self.get_input("reason")
+        return True, f"gave up: {self.get_input('reason')}"

@@ -1,0 +1,173 @@
+"""One trial from a configuration: load the tree, make the backend, run, judge, log.
+
+Shared by ``autobag-bt run`` and ``autobag-bt evaluate`` (which runs many of these in
+worker processes). Problems the user can fix raise :class:`TrialSetupError` before
+anything moves.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from autobag_bt.params import PAPER
+from autobag_bt.perception.registry import load_model
+from autobag_bt.perception.service import PerceptionService
+from autobag_bt.robot.capabilities import GroundTruth, TrialInfo
+from autobag_bt.robot.executor import PrimitiveExecutor
+from autobag_bt.robot.registry import UnknownBackendError, load_backend
+from autobag_bt.tree.context import Context
+from autobag_bt.tree.leaves.actions import InsertNextObjectAction, InsertObjectsAction
+from autobag_bt.tree.loader import TreeFileError, load_tree
+from autobag_bt.trial.judge import VERDICT_FIELDS, Judge
+from autobag_bt.trial.loop import TrialLoop, sigterm_as_keyboard_interrupt
+from autobag_bt.trial.result import RunResult, RunStatus
+from autobag_bt.trial.runlog import RunLog
+
+
+class TrialSetupError(ValueError):
+    """Bad input: a tree file error, an unknown backend or model, a rejected option."""
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """What a trial runs.
+
+    Attributes:
+        tree: Tree file.
+        backend: Registered backend name.
+        perception: Perception model name; required (the oracle is never a default).
+        seed: Seed of the scene and of sampled grasp points.
+        out: Run directory; default ``runs/<date-time>``.
+        time_limit: Wall-time limit (s).
+        parameters: Overrides of the tree's ``parameters:``.
+        backend_options: Backend constructor options (e.g. ``bag``, ``tier``).
+    """
+
+    tree: str
+    backend: str = "mujoco"
+    perception: str | None = None
+    seed: int | None = None
+    out: Path | None = None
+    time_limit: float | None = None
+    parameters: dict[str, Any] = field(default_factory=dict)
+    backend_options: dict[str, Any] = field(default_factory=dict)
+
+    def run_dir(self) -> Path:
+        """The run directory this trial writes."""
+        return Path(self.out) if self.out else Path("runs") / _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+
+
+def objects_to_insert(root: Any) -> int:
+    """Objects the tree inserts: the ``count`` of its insertion leaves; the paper's two if it has none.
+
+    The judge's n = 2 ("all objects contained") is over these, so ``--set objects=1`` is
+    judged as a one-object trial.
+    """
+    leaves = (InsertObjectsAction, InsertNextObjectAction)
+    counts = [int(n.get_input("count")) for n in root.iterate() if isinstance(n, leaves)]
+    return max(counts, default=PAPER.protocol.objects)
+
+
+def _no_trial(backend: Any, out: Path, extra: dict[str, Any], error: BaseException) -> RunResult:
+    """Write and return the result of a trial whose reset failed or was interrupted.
+
+    No trial ran: a backend that judges gets the paper's measures as unknown (null), and
+    what it knows of the attempt (the tier check of its last state) is kept.
+    """
+    if isinstance(backend, GroundTruth):
+        extra.update(dict.fromkeys(VERDICT_FIELDS))
+    try:
+        check = backend.trial_info().get("tier_check") if isinstance(backend, TrialInfo) else None
+    except Exception:  # the result must still be written
+        check = None
+    if check is not None:
+        extra["tier_check"] = check
+    if isinstance(error, KeyboardInterrupt):
+        status, why = RunStatus.INTERRUPTED, "Ctrl-C or SIGTERM during the reset: no trial ran"
+    else:
+        status, why = RunStatus.ERROR, f"reset failed: {type(error).__name__}: {error}"
+    result = RunResult(status, 0, 0, 0, 0.0, message=why, extra=extra)
+    try:
+        log = RunLog(out, images=False)
+        log.write_json("result.json", result.to_dict())
+        log.close()
+    except Exception:
+        if isinstance(error, KeyboardInterrupt):  # an unwritable run directory must not hide the Ctrl-C
+            raise error from None
+        raise
+    return result
+
+
+def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[RunResult, Path]:
+    """Run one trial and write its run directory.
+
+    Args:
+        cfg: The trial.
+        status: Stream for the status line (``None``: silent).
+
+    Returns:
+        The result (also in ``RUN_DIR/result.json``) and the run directory.
+
+    Raises:
+        TrialSetupError: For input the user can fix; nothing has moved then.
+    """
+    try:
+        root = load_tree(cfg.tree, parameters=cfg.parameters or None)
+    except TreeFileError as e:
+        raise TrialSetupError(str(e)) from e
+    if cfg.perception is None:
+        raise TrialSetupError(
+            "no trained perception model is installed yet: pass --perception oracle to use the "
+            "simulator's ground-truth segmentation (measures the controller apart from perception)"
+        )
+    try:
+        model = load_model(cfg.perception)
+    except LookupError as e:
+        raise TrialSetupError(str(e)) from e
+    options = dict(cfg.backend_options)
+    if cfg.seed is not None:
+        options["seed"] = cfg.seed
+    try:
+        backend = load_backend(cfg.backend, **options)
+    except UnknownBackendError as e:
+        raise TrialSetupError(str(e)) from e
+    except (TypeError, ValueError, KeyError) as e:
+        raise TrialSetupError(f"backend '{cfg.backend}' rejected its options {options}: {e}") from e
+    out = cfg.run_dir()
+    executor = PrimitiveExecutor(backend)
+    extra: dict[str, Any] = {
+        "tree": str(cfg.tree),
+        "backend": cfg.backend,
+        "seed": cfg.seed,
+        "perception": cfg.perception,
+        **options,
+    }
+    try:
+        failed: BaseException | None = None
+        restore = sigterm_as_keyboard_interrupt()  # SIGTERM during a reset: as Ctrl-C
+        try:
+            backend.reset(seed=cfg.seed)
+        except (Exception, KeyboardInterrupt) as e:  # e.g. no state of the requested tier for this seed
+            failed = e
+        finally:
+            restore()
+        if failed is not None:
+            return _no_trial(backend, out, extra, failed), out
+        if isinstance(backend, TrialInfo):  # what the backend knows of this trial
+            extra.update(backend.trial_info())
+        ctx = Context(
+            backend=backend, perception=PerceptionService(model), executor=executor, rng=np.random.default_rng(cfg.seed)
+        )
+        judge = Judge(backend, objects=objects_to_insert(root)) if isinstance(backend, GroundTruth) else None
+        runner = TrialLoop(root, ctx, log=RunLog(out), time_limit=cfg.time_limit, judge=judge, out=status)
+        result = runner.run(extra=extra)
+    finally:
+        executor.close()
+        backend.close()
+    return result, out

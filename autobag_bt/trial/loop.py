@@ -1,0 +1,262 @@
+"""The loop that owns time: tick the tree until it ends, log everything, stop safely.
+
+In dm_control's terms the backend is the physics, the tree is the task and
+:class:`TrialLoop` is the environment. It ticks the tree (a primitive runs in a worker
+thread meanwhile), writes the run log after every tick, and on Ctrl-C, an exception or
+a time limit interrupts the tree (running primitives are cancelled), stops the robot
+and still writes ``result.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, TextIO
+
+import py_trees
+from py_trees.common import Status
+
+from autobag_bt.perception.metrics import BagMetrics
+from autobag_bt.robot.capabilities import MotionSource
+from autobag_bt.robot.executor import ActionRecord
+from autobag_bt.tree.context import Context
+from autobag_bt.tree.display import dot_graph
+from autobag_bt.trial.judge import Judge
+from autobag_bt.trial.result import RunResult, RunStatus
+from autobag_bt.trial.runlog import RunLog
+
+
+def _metrics_fields(m: BagMetrics) -> dict[str, Any]:
+    return {
+        "S": m.area_ratio,
+        "A_CH": m.hull_area_ratio,
+        "E_CH": m.elongation,
+        "valid": m.valid,
+        "opening_centre": m.opening_centre,
+        "handle_pixels": m.handle_pixels,
+    }
+
+
+def _safely(step: Callable[[], object]) -> None:
+    """Run a clean-up step; report, but do not raise, its failure (the next steps must run).
+
+    A second Ctrl-C during clean-up (people press it twice) cuts only that step short: the
+    robot was already told to stop, and ``result.json`` must still be written.
+    """
+    try:
+        step()
+    except Exception as e:  # noqa: BLE001 - clean-up must go on
+        print(f"autobag-bt: clean-up step failed: {type(e).__name__}: {e}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("autobag-bt: Ctrl-C again: a clean-up step cut short, the result is still written", file=sys.stderr)
+
+
+def sigterm_as_keyboard_interrupt() -> Callable[[], None]:
+    """Treat SIGTERM like Ctrl-C while a run is in progress; return the undo."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, previous)
+
+
+class TrialLoop:
+    """Ticks a tree to its end against a context.
+
+    Args:
+        root: The tree's root (built, not yet set up).
+        context: Backend and services.
+        log: Where to write the run log; ``None`` writes nothing.
+        period: Seconds between ticks while a primitive runs.
+        time_limit: Wall-time limit (s); ``None`` for none.
+        out: Stream for the terminal status line; ``None`` for silence.
+        judge: Judges the trial in the paper's terms (needs a backend with ground
+            truth); its verdict goes into ``result.json``.
+    """
+
+    def __init__(
+        self,
+        root: py_trees.behaviour.Behaviour,
+        context: Context,
+        *,
+        log: RunLog | None = None,
+        period: float = 0.02,
+        time_limit: float | None = None,
+        out: TextIO | None = sys.stderr,
+        judge: Judge | None = None,
+    ) -> None:
+        self.tree = py_trees.trees.BehaviourTree(root)
+        self.context = context
+        self.log = log
+        self.period = period
+        self.time_limit = time_limit
+        self.out = out
+        self.judge = judge
+        if judge is not None:
+            context.executor.on_end.append(judge.on_action)
+        self._logged = 0
+        self._last_line = ""
+        context.on_frame.append(self._log_finished)
+        context.observe_after_actions = log is not None
+
+    def run(self, extra: dict[str, Any] | None = None) -> RunResult:
+        """Run to the end and return the summary (also written as ``result.json``).
+
+        Whatever ends the run (the tree, the time limit, Ctrl-C, SIGTERM, an exception),
+        the tree is halted, the robot stopped and ``result.json`` written before this
+        returns or re-raises.
+        """
+        t0 = time.time()
+        status, message = RunStatus.ERROR, "did not start"
+        restore = sigterm_as_keyboard_interrupt()
+        try:
+            self.tree.setup(timeout=15.0, context=self.context)
+            if self.log is not None:
+                self.log.event("start", **(extra or {}))
+                (self.log.dir / "tree.dot").write_text(dot_graph(self.tree.root).to_string())
+                self._log_initial_frame()
+            status, message = self._loop(t0)
+        except KeyboardInterrupt:
+            status, message = RunStatus.INTERRUPTED, "Ctrl-C or SIGTERM: tree halted, robot stopped"
+        except BaseException as e:
+            status, message = RunStatus.ERROR, f"{type(e).__name__}: {e}"
+            raise
+        finally:
+            restore()
+            _safely(self._halt)
+            _safely(self._log_last_frame)
+            result = self._result(status, message, time.time() - t0, extra)
+            if self.log is not None:
+                _safely(lambda: self.log.write_json("result.json", result.to_dict()))
+                _safely(lambda: self.log.event("end", **result.to_dict()))
+                _safely(self.log.close)
+            self._print(f"{status.value}: {message}", final=True)
+        return result
+
+    def _loop(self, t0: float) -> tuple[RunStatus, str]:
+        while True:
+            self.tree.tick()
+            self._after_tick()
+            root_status = self.tree.root.status
+            if root_status == Status.SUCCESS:
+                gave_up = self.context.flags.gave_up
+                if gave_up:
+                    return RunStatus.GAVE_UP, f"tree ended after giving up: {gave_up}"
+                return RunStatus.SUCCESS, "tree ended with SUCCESS"
+            if root_status == Status.FAILURE:
+                return RunStatus.FAILURE, "tree ended with FAILURE"
+            if self.time_limit is not None and time.time() - t0 > self.time_limit:
+                return RunStatus.TIMEOUT, f"wall-time limit of {self.time_limit:.0f} s reached"
+            time.sleep(self.period)
+
+    def _halt(self) -> None:
+        """Halt every running node (``terminate(INVALID)``: cancels primitives) and stop the robot.
+
+        ``BehaviourTree.interrupt`` only ends ``tick_tock`` loops; stopping the root is
+        what halts the nodes.
+        """
+        active = self.context.executor.active
+        try:
+            if self.tree.root.status == Status.RUNNING:
+                self.tree.root.stop(Status.INVALID)
+        finally:
+            self.context.executor.stop()
+            if active is not None:
+                active.wait(timeout=10.0)
+
+    def _log_last_frame(self) -> None:
+        """Log what is still unlogged against a final frame (the state after the last action)."""
+        if self.context.executor.active is None:
+            self.context.invalidate()
+            self.context.observation()  # on_frame logs the finished actions
+        self._after_tick()
+
+    def _log_finished(self, _frame: object = None) -> None:
+        """Log every finished, not yet logged action against the frame just captured."""
+        records = self.context.executor.records
+        while self._logged < len(records) and records[self._logged].ended:
+            record = records[self._logged]
+            self._logged += 1
+            self._log_action(record)
+
+    def _after_tick(self) -> None:
+        if self.log is not None:
+            self.log.tick(self.tree)
+        records = self.context.executor.records
+        counted = sum(r.counted for r in records)
+        tip = self.tree.root.tip()
+        state = f"actions {counted:2d}  " + (f"{tip.name} [{tip.status.value}] {tip.feedback_message}" if tip else "-")
+        self._print(f"tick {self.tree.count:5d}  {state}", key=state)
+
+    def _log_initial_frame(self) -> None:
+        assert self.log is not None
+        obs, seg, m = self.context.observation(), self.context.segmentation(), self.context.metrics()
+        cap = f"initial state  S={m.area_ratio:.2f} A={m.hull_area_ratio:.2f} E={m.elongation:.1f}"
+        self.log.step_image(-1, "initial", obs.rgb, seg, cap)
+        self.log.event("initial", metrics=_metrics_fields(m))
+
+    def _log_action(self, record: ActionRecord) -> None:
+        if self.log is None:
+            return
+        fields: dict[str, Any] = record.to_dict()
+        try:
+            obs = self.context.observation()  # the frame just captured after the action
+            seg = self.context.segmentation()
+            m = self.context.metrics()
+            fields["metrics_after"] = _metrics_fields(m)
+            backend = self.context.backend
+            motion = backend.motion_frames() if isinstance(backend, MotionSource) else []  # drained either way
+            if self.log.images:
+                if motion:
+                    caption = f"#{record.index} {record.primitive.kind} ({record.node})"
+                    fields["motion_frames"] = self.log.motion(motion, caption)
+                outcome = record.outcome.status.value if record.outcome else "?"
+                cap = (
+                    f"#{record.index} {record.primitive.kind} ({record.node}): {outcome}  "
+                    f"S={m.area_ratio:.2f} A={m.hull_area_ratio:.2f} E={m.elongation:.1f}"
+                )
+                fields["image"] = str(
+                    self.log.step_image(record.index, record.primitive.kind, obs.rgb, seg, cap).relative_to(
+                        self.log.dir
+                    )
+                )
+        except Exception as e:  # the log must not end the trial
+            fields["metrics_error"] = f"{type(e).__name__}: {e}"
+        self.log.event("action", **fields)
+
+    def _result(self, status: RunStatus, message: str, duration: float, extra: dict[str, Any] | None) -> RunResult:
+        records = self.context.executor.records
+        extra = dict(extra or {})
+        if self.judge is not None:
+            extra.update(self.judge.verdict(self.context.flags, ended=status.ended).to_dict())
+        return RunResult(
+            status=status,
+            ticks=self.tree.count,
+            actions=sum(r.counted for r in records),
+            actions_total=len(records),
+            duration_s=duration,
+            flags=dataclasses.replace(self.context.flags),
+            message=message,
+            extra=extra,
+        )
+
+    def _print(self, line: str, *, key: str | None = None, final: bool = False) -> None:
+        """Status line: rewritten in place on a terminal, one line per change of ``key`` otherwise."""
+        if self.out is None:
+            return
+        key = line if key is None else key
+        if key == self._last_line and not final:
+            return
+        self._last_line = key
+        if self.out.isatty():
+            self.out.write("\r\033[K" + line[:160] + ("\n" if final else ""))
+        else:
+            self.out.write(line + "\n")
+        self.out.flush()
