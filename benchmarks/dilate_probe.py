@@ -63,10 +63,11 @@ from autobag_bt.primitives import Dilate, InsertObjects, Pixel, Rotate  # noqa: 
 from autobag_bt.robot.backend import OutcomeStatus  # noqa: E402
 from autobag_bt.robot.executor import PrimitiveExecutor  # noqa: E402
 from autobag_bt.robot.registry import load_backend
-from sim.backend import MujocoBackend, TierMismatchError  # noqa: E402
-from sim.metrics import project, rim_hull_px  # noqa: E402
-from sim.scene import OBJECT_RADIUS  # noqa: E402
-from sim.skills import SkillContext  # noqa: E402
+from sim.backend import MujocoBackend  # noqa: E402
+from sim.episode.reset import TierMismatchError
+from sim.physics.geometry import project, rim_hull_px  # noqa: E402
+from sim.physics.scene import OBJECT_RADIUS  # noqa: E402
+from sim.skills.base import SkillContext  # noqa: E402
 
 STANDING = 0.6
 """The bag stands while its rim ring's mean height is above this fraction of its body height."""
@@ -169,7 +170,7 @@ def _insert(b: MujocoBackend, runner: PrimitiveExecutor, seg: Segmentation, m: B
                 status, message = "stopped", f"no opening in view after object {k - 1}"
                 break
         target = grasping.next_insertion_target(m, n, taken)
-        # The skill's own aim: the pixel's ray at the rim's height (sim.skills.SkillContext.opening_xy).
+        # The skill's own aim: the pixel's ray at the rim's height (sim.skills.base.SkillContext.opening_xy).
         xy, z = ctx.opening_xy(target)
         ring = b.positions()[b.scene.mesh.rim_ring]
         inside.append(inside_cm(ring[:, :2], xy))

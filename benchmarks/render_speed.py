@@ -1,11 +1,11 @@
-"""Milliseconds per frame of sim.render.SceneRenderer: rgb, uv, labels, the rgb + uv pair, render_all.
+"""Milliseconds per frame of sim.render.overhead.SceneRenderer: rgb, uv, labels, the rgb + uv pair, render_all.
 
-Usage: python benchmarks/render_speed.py [--repeats 50] [--sizes 160x120 640x480]
+Usage: python benchmarks/render_speed.py [--repeats 50] [--sizes 160x120 640x480] [--bag train1]
 
-Renders sim.render's demo scene (a two-layer bag of 508 vertices, an occluder, a bottle, a
-gripper) with shadows off, one GL context per renderer reused for every frame. Prints the
-median and 90th percentile over the repeats, plus the cost of labelling the UV frame with
-autobag_bt.perception.uv_labels (what data collection does per pair).
+Renders the simulator's cell (the bag standing in its rest shape on the table, the two
+bottles and the grippers) with shadows off, one GL context per renderer reused for every
+frame. Prints the median and 90th percentile over the repeats, plus the cost of labelling
+the UV frame with autobag_bt.perception.uv_labels (what data collection does per pair).
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 
 from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv  # noqa: E402
-from sim.render import SceneRenderer, load_demo_scene  # noqa: E402
+from sim.physics.scene import build_scene  # noqa: E402
+from sim.render.overhead import SceneRenderer  # noqa: E402
 
 
 def timed(fn: Callable[[], object], repeats: int) -> tuple[float, float]:
@@ -39,13 +40,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=50)
     parser.add_argument("--sizes", nargs="+", default=["160x120", "640x480"])
+    parser.add_argument("--bag", default="train1")
     args = parser.parse_args()
-    model, data = load_demo_scene()
+    scene = build_scene(args.bag)
+    model, data = scene.model, scene.data
     print(f"MUJOCO_GL={os.environ['MUJOCO_GL']}, {model.nflexvert} bag vertices, {args.repeats} repeats")
     print(f"{'size':>9} {'call':>14} {'median ms':>10} {'p90 ms':>8}")
     for size in args.sizes:
         width, height = (int(v) for v in size.split("x"))
-        with SceneRenderer(model, data, width=width, height=height, seed=0) as r:
+        with SceneRenderer(model, data, width=width, height=height, flex=scene.flex_names, seed=0) as r:
             frames = r.render_all()
             thresholds = DEFAULT_THRESHOLDS.scaled(width / 160)
 

@@ -24,8 +24,9 @@ from autobag_bt.params import PAPER  # noqa: E402
 from autobag_bt.primitives import Arm  # noqa: E402
 from autobag_bt.robot.backend import CancelToken  # noqa: E402
 from sim.backend import MujocoBackend  # noqa: E402
+from sim.config import MujocoConfig
 from sim.demo import bag_centre, demo_primitive, hold_handles, opening_axes, opening_pixel  # noqa: E402
-from sim.render import SceneRenderer  # noqa: E402
+from sim.render.overhead import SceneRenderer  # noqa: E402
 
 OPENING = ("Recenter", "Rotate", "Shake", "Fold", "Compress", "Flip")
 """Run on a bag lying sideways (tier 2)."""
@@ -51,7 +52,7 @@ def main() -> None:
     args = ap.parse_args()
     fields = {"Shake": {"repetitions": 1}, "Compress": {"repetitions": 1}} if args.quick else {}
 
-    b = MujocoBackend(bag=args.bag)
+    b = MujocoBackend(MujocoConfig(bag=args.bag))
     total_sim = total_wall = 0.0
     t0 = time.perf_counter()
     b.reset(seed=args.seed, tier=2)

@@ -22,8 +22,9 @@ import numpy as np  # noqa: E402
 from autobag_bt.primitives import Arm  # noqa: E402
 from autobag_bt.robot.backend import CancelToken  # noqa: E402
 from sim.backend import MujocoBackend  # noqa: E402
+from sim.config import MujocoConfig
 from sim.demo import demo_primitive  # noqa: E402
-from sim.render import SceneRenderer  # noqa: E402
+from sim.render.overhead import SceneRenderer  # noqa: E402
 
 PLAN: tuple[tuple[str, int, dict], ...] = (
     ("Recenter", 2, {}),
@@ -58,7 +59,7 @@ def main() -> None:
     w, h = (int(v) for v in args.size.lower().split("x"))
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    b = MujocoBackend(bag=args.bag)
+    b = MujocoBackend(MujocoConfig(bag=args.bag))
     for kind, tier, fields in PLAN:
         if args.only and kind not in args.only:
             continue

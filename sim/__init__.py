@@ -3,15 +3,19 @@
 Importing this package selects the EGL offscreen GL platform unless ``MUJOCO_GL`` is
 already set, so rendering works headless on CPU (Mesa llvmpipe).
 
-Modules:
-    bag: the parameterised two-handle bag mesh and the named bag set :data:`~sim.bag.BAGS`.
-    scene: the MJCF scene (table, camera, lights, grippers, objects) and its indices.
-    air: drag and inflation pressure (MuJoCo has no air).
-    arms: floating parallel-jaw grippers and the grasp-constraint pool.
-    monitor: NaN / strain fault detection.
-    metrics: geometric ground truth (opening, containment, self-intersection, masks).
-    skills: the primitives, executed physically.
-    backend: :class:`~sim.backend.MujocoBackend`, registered as backend ``mujoco``.
+Laid out along dm_control's lines:
+
+* :mod:`sim.backend`: :class:`~sim.backend.MujocoBackend`, registered as backend
+  ``mujoco``; the adapter to :class:`autobag_bt.robot.backend.Backend` (outcomes, fault
+  retry, snapshots). :mod:`sim.config`: its settings.
+* :mod:`sim.physics`: the simulated cell (:class:`~sim.physics.world.Physics`): the bag
+  mesh and scene, air, grippers, the controller that steps them, the fault monitor and
+  the geometric ground truth.
+* :mod:`sim.episode`: seeded initial states of the paper's tiers, their classifier and
+  the reset loop.
+* :mod:`sim.skills`: the primitives, executed physically, grouped by stage.
+* :mod:`sim.render`: overhead RGB, UV and label frames; the motion video.
+* :mod:`sim.demo`: primitives aimed from ground truth, for examples and probes.
 """
 
 import os

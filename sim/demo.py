@@ -27,9 +27,9 @@ from autobag_bt.primitives import (
     Shake,
 )
 from sim.backend import MujocoBackend, pixel_of
-from sim.metrics import bag_mask
-from sim.scene import project
-from sim.skills import rim_height
+from sim.physics.geometry import bag_mask
+from sim.physics.scene import project
+from sim.skills.base import rim_height
 
 
 def handle_point(b: MujocoBackend, i: int) -> np.ndarray:
@@ -73,7 +73,7 @@ def opening_pixel(b: MujocoBackend, xy: np.ndarray) -> tuple[float, float]:
     """Pixel at which the camera sees the point over ``xy`` at the rim's height.
 
     Dilate and InsertObjects read their pixels as points in the opening, at the rim's
-    height (:meth:`sim.skills.SkillContext.opening_xy`); a table point's pixel would be
+    height (:meth:`sim.skills.base.SkillContext.opening_xy`); a table point's pixel would be
     off by the camera's parallax.
     """
     return film_pixel(b, np.array([xy[0], xy[1], rim_height(b.positions(), b.scene.mesh, xy)]))
@@ -169,11 +169,11 @@ def hold_handles(b: MujocoBackend) -> dict[str, int]:
         Tied vertices per gripper.
 
     Raises:
-        sim.skills.MissedGraspError: If a gripper closes on nothing.
+        sim.skills.base.MissedGraspError: If a gripper closes on nothing.
 
     """
-    from sim.arms import tool_frame
-    from sim.skills import SkillContext
+    from sim.physics.arms import tool_frame
+    from sim.skills.base import SkillContext
 
     ctx = SkillContext(scene=b.scene, ctl=b.ctl, grippers=b.grippers, camera=b.camera)
     b.ctl.begin(None)
@@ -185,7 +185,7 @@ def hold_handles(b: MujocoBackend) -> dict[str, int]:
         ctx.approach({arm: (target, tool_frame(0.0))})
         g = b.grippers[arm].close()
         if g is None:
-            from sim.skills import MissedGraspError
+            from sim.skills.base import MissedGraspError
 
             raise MissedGraspError(f"the {arm} gripper found no handle at {np.round(target, 3).tolist()}")
         tied[arm] = len(g.vertices)

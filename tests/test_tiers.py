@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sim.tiers import classify
+from sim.episode.tiers import classify
 from tests import segmentations as S
 
 CAL = S.calibration(max_area_px=10_000, max_rim_hull_px=5_000)

@@ -8,7 +8,7 @@ except the paint. The labels come from colour thresholding the UV frame. The bag
 segmented from the workspace by colour.
 
 Everything here is a pure function of images, so it labels simulator frames
-(:class:`sim.render.SceneRenderer`) and real UV photographs alike. All thresholds live in
+(:class:`sim.render.overhead.SceneRenderer`) and real UV photographs alike. All thresholds live in
 :class:`LabelThresholds`.
 
 Pipeline for each paint: HSV threshold (hue band, minimum saturation and value) ->
@@ -88,7 +88,7 @@ class LabelThresholds:
 
 
 DEFAULT_THRESHOLDS = LabelThresholds()
-"""Thresholds tuned on :class:`sim.render.SceneRenderer` frames with the default UV style."""
+"""Thresholds tuned on :class:`sim.render.overhead.SceneRenderer` frames with the default UV style."""
 
 
 def remove_small_components(mask: np.ndarray, min_px: int) -> np.ndarray:

@@ -5,23 +5,38 @@ A backend package registers its class in its ``pyproject.toml``::
     [project.entry-points."autobag_bt.backends"]
     mujoco = "sim.backend:MujocoBackend"
 
-so the core finds it by name and never imports it.
+so the core finds it by name and never imports it. The class carries its configuration
+as ``Config``, a frozen dataclass of :func:`autobag_bt.robot.options.option` fields, and
+is built from one: ``MujocoBackend(MujocoConfig(...))``. :func:`load_config` checks
+``--option`` values against it before anything is built.
 """
 
 from __future__ import annotations
 
 import difflib
+from collections.abc import Mapping
 from importlib.metadata import entry_points
-from typing import Any
+from typing import Any, Protocol
 
+from autobag_bt.robot import options as opts
 from autobag_bt.robot.backend import Backend
+
+ENTRY_POINT_GROUP = "autobag_bt.backends"
 
 
 class UnknownBackendError(LookupError):
     """No backend is registered under the requested name."""
 
 
-ENTRY_POINT_GROUP = "autobag_bt.backends"
+class BackendClass(Protocol):
+    """What an entry point of the group names: a backend class and its configuration type."""
+
+    Config: type
+    """Frozen dataclass of the backend's settings (:func:`autobag_bt.robot.options.option` fields)."""
+
+    def __call__(self, config: Any) -> Backend:
+        """The backend, configured."""
+        ...
 
 
 def registered_backends() -> dict[str, Any]:
@@ -29,20 +44,12 @@ def registered_backends() -> dict[str, Any]:
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
-def load_backend(name: str, **options: Any) -> Backend:
-    """Create a backend by its registered name.
-
-    Args:
-        name: Entry-point name, e.g. ``"mujoco"``.
-        **options: Passed to the backend's constructor.
-
-    Returns:
-        The backend.
+def backend_class(name: str) -> BackendClass:
+    """The backend class registered as ``name``.
 
     Raises:
         UnknownBackendError: If no backend has that name; the message lists the
             registered ones and how to register another.
-
     """
     eps = registered_backends()
     if name not in eps:
@@ -54,5 +61,28 @@ def load_backend(name: str, **options: Any) -> Backend:
             f'in its package\'s pyproject.toml under [project.entry-points."{ENTRY_POINT_GROUP}"]; '
             "install the extra that provides it, e.g. pip install -e '.[mujoco]'."
         )
-    factory = eps[name].load()
-    return factory(**options)
+    return eps[name].load()
+
+
+def load_config(name: str, options: Mapping[str, Any]) -> Any:
+    """The configuration of backend ``name`` from option values, checked; nothing is built.
+
+    Raises:
+        UnknownBackendError: For an unknown backend.
+        autobag_bt.robot.options.OptionError: For an unknown option or a bad value.
+    """
+    return opts.from_options(backend_class(name).Config, options)
+
+
+def load_backend(name: str, **options: Any) -> Backend:
+    """Create a backend by its registered name from option values.
+
+    Args:
+        name: Entry-point name, e.g. ``"mujoco"``.
+        **options: Settings of its ``Config`` (strings are converted), e.g. ``bag="train1"``.
+
+    Raises:
+        UnknownBackendError: For an unknown backend.
+        autobag_bt.robot.options.OptionError: For an unknown option or a bad value.
+    """
+    return backend_class(name)(load_config(name, options))

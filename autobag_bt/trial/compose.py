@@ -18,9 +18,10 @@ import numpy as np
 from autobag_bt.params import PAPER
 from autobag_bt.perception.registry import load_model
 from autobag_bt.perception.service import PerceptionService
+from autobag_bt.robot import options as opts
 from autobag_bt.robot.capabilities import GroundTruth, TrialInfo
 from autobag_bt.robot.executor import PrimitiveExecutor
-from autobag_bt.robot.registry import UnknownBackendError, load_backend
+from autobag_bt.robot.registry import UnknownBackendError, backend_class
 from autobag_bt.tree.context import Context
 from autobag_bt.tree.leaves.actions import InsertNextObjectAction, InsertObjectsAction
 from autobag_bt.tree.loader import TreeFileError, load_tree
@@ -134,11 +135,14 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
     if cfg.seed is not None:
         options["seed"] = cfg.seed
     try:
-        backend = load_backend(cfg.backend, **options)
-    except UnknownBackendError as e:
+        backend_cls = backend_class(cfg.backend)
+        config = opts.from_options(backend_cls.Config, options)
+    except (UnknownBackendError, opts.OptionError) as e:
         raise TrialSetupError(str(e)) from e
-    except (TypeError, ValueError, KeyError) as e:
-        raise TrialSetupError(f"backend '{cfg.backend}' rejected its options {options}: {e}") from e
+    try:
+        backend = backend_cls(config)
+    except (TypeError, ValueError, KeyError) as e:  # e.g. a film the bag's geometry does not allow
+        raise TrialSetupError(f"backend '{cfg.backend}' rejected its configuration: {e}") from e
     out = cfg.run_dir()
     executor = PrimitiveExecutor(backend)
     extra: dict[str, Any] = {
@@ -147,6 +151,7 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
         "seed": cfg.seed,
         "perception": cfg.perception,
         **options,
+        "backend_config": opts.to_dict(config),
     }
     try:
         failed: BaseException | None = None

@@ -6,12 +6,13 @@ pytest.importorskip("mujoco")
 
 from autobag_bt.robot.backend import CancelToken  # noqa: E402
 from sim.backend import MujocoBackend  # noqa: E402
+from sim.config import MujocoConfig
 
 
 @pytest.fixture(scope="module")
 def backend():
     """One backend per test module (train1, the paper's smallest bag); tests reset it."""
-    b = MujocoBackend(bag="train1")
+    b = MujocoBackend(MujocoConfig(bag="train1"))
     yield b
     b.close()
 

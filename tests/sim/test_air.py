@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from sim.air import AirModel, AirParams
-from sim.bag import build_mesh
+from sim.physics.air import AirModel, AirParams
+from sim.physics.bag import build_mesh
 
 pytestmark = pytest.mark.sim
 

@@ -5,18 +5,18 @@ import threading
 import numpy as np
 import pytest
 
-import sim.backend
-import sim.tiers
+import sim.episode.reset
+import sim.episode.tiers
 from autobag_bt.perception.segmentation import SegClass
 from autobag_bt.primitives import Dilate, InsertObjects, Recenter, Shake
 from autobag_bt.robot.backend import Backend, CancelToken, OutcomeStatus
 from autobag_bt.robot.registry import load_backend
-from sim.backend import TierMismatchError
-from sim.bag import get_bag
-from sim.control import REST_HOLD
 from sim.demo import bag_centre, demo_primitive
-from sim.monitor import PhysicsError
-from sim.scene import PERCEPTION_RESOLUTION, project
+from sim.episode.reset import TierMismatchError
+from sim.physics.bag import get_bag
+from sim.physics.control import REST_HOLD
+from sim.physics.monitor import PhysicsError
+from sim.physics.scene import PERCEPTION_RESOLUTION, project
 from tests.sim.conftest import run
 
 pytestmark = pytest.mark.sim
@@ -224,8 +224,9 @@ def test_motion_frames_are_recorded_at_the_simulated_rate_and_drained(backend):
 
 def test_no_motion_frames_when_the_video_is_off():
     from sim.backend import MujocoBackend
+    from sim.config import MujocoConfig
 
-    b = MujocoBackend(bag="train1", video_fps=0)
+    b = MujocoBackend(MujocoConfig(bag="train1", video_fps=0))
     try:
         b.reset(seed=0, tier=2)
         run(b, demo_primitive(b, "Rotate"))
@@ -233,13 +234,13 @@ def test_no_motion_frames_when_the_video_is_off():
     finally:
         b.close()
     with pytest.raises(ValueError, match="video_fps"):
-        MujocoBackend(bag="train1", video_fps=-1)
+        MujocoBackend(MujocoConfig(bag="train1", video_fps=-1))
 
 
 def test_table_friction_is_chosen_by_name_as_the_cli_option_passes_it():
     b = load_backend("mujoco", bag="train1", friction="shared", video_fps="0")
     try:
-        assert b.friction.params.share_weight
+        assert b.physics.friction.params.share_weight
     finally:
         b.close()
     with pytest.raises(ValueError, match=r"friction must be one of \('own', 'shared'\), got 'coulomb'"):
@@ -258,16 +259,18 @@ def test_a_new_state_is_at_rest_when_its_tier_is_checked(backend):
 
 
 def test_a_seed_without_a_state_of_its_tier_is_refused_with_what_it_made(monkeypatch):
-    real = sim.tiers.classify
+    real = sim.episode.tiers.classify
     seen = []
 
     def never_tier_1(state, labels, calibration, criteria=None):
         r = real(state, labels, calibration, criteria)
         seen.append(r.tier)
-        return sim.tiers.TierReport(2, r.tilt_deg, r.rim_pixels, r.handle_pixels, 0.0, 0.7, "lying sideways (test)")
+        return sim.episode.tiers.TierReport(
+            2, r.tilt_deg, r.rim_pixels, r.handle_pixels, 0.0, 0.7, "lying sideways (test)"
+        )
 
-    monkeypatch.setattr(sim.tiers, "classify", never_tier_1)
-    monkeypatch.setattr(sim.backend, "TIER_ATTEMPTS", 2)
+    monkeypatch.setattr(sim.episode.reset, "classify", never_tier_1)
+    monkeypatch.setattr(sim.episode.reset, "TIER_ATTEMPTS", 2)
     b = load_backend("mujoco", bag="train1", video_fps="0")
     try:
         with pytest.raises(TierMismatchError) as e:
@@ -354,7 +357,7 @@ def test_bending_yield_is_a_backend_option_that_reaches_the_model():
 
 
 def test_the_film_mass_is_lumped_by_area_unless_the_option_asks_for_uniform():
-    from sim.scene import build_scene
+    from sim.physics.scene import build_scene
 
     spec = get_bag("train1")
     sc = build_scene(spec)
@@ -374,7 +377,7 @@ def test_the_film_mass_is_lumped_by_area_unless_the_option_asks_for_uniform():
     b = load_backend("mujoco", bag="train1", mass_lumping="uniform", video_fps="0")
     try:
         vm = b.scene.model.body_mass[b.scene.vert_body]
-        assert np.all(vm == vm[0]) and b.friction.vertex_mass == vm[0]
+        assert np.all(vm == vm[0]) and b.physics.friction.vertex_mass == vm[0]
     finally:
         b.close()
     with pytest.raises(ValueError, match="mass_lumping must be one of"):

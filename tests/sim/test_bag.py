@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from autobag_bt.perception.segmentation import SegClass
-from sim.bag import (
+from sim.physics.bag import (
     BAGS,
     HANDLE_MATERIAL,
     HANDLE_PROFILES,
@@ -16,7 +16,7 @@ from sim.bag import (
     build_mesh,
     get_bag,
 )
-from sim.metrics import closed_surface
+from sim.physics.geometry import closed_surface
 
 pytestmark = pytest.mark.sim
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sim.filters import LowPass
+from sim.physics.filters import LowPass
 
 
 def test_step_response_reaches_63_percent_after_one_time_constant():

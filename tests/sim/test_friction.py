@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sim.air import FrictionParams, TableFriction
+from sim.physics.air import FrictionParams, TableFriction
 
 RADIUS = 0.002
 VERTEX_MASS = 1e-4  # 100 vertices: a 10 g bag

@@ -6,9 +6,9 @@ import pytest
 
 from autobag_bt.perception.segmentation import SegClass
 from autobag_bt.robot.registry import load_backend
-from sim.bag import get_bag
-from sim.render import SceneRenderer
-from sim.scene import BAG_FLEX, HANDLE_FLEX, build_scene, flex_parts
+from sim.physics.bag import get_bag
+from sim.physics.scene import BAG_FLEX, HANDLE_FLEX, build_scene, flex_parts
+from sim.render.overhead import SceneRenderer
 
 pytestmark = pytest.mark.sim
 
@@ -86,7 +86,7 @@ def _handle_drop(bag, load_n: float) -> float:
     """How far (m) the top of a standing bag's handle sinks under ``load_n`` pressing down for 1 s."""
     b = load_backend("mujoco", bag=bag, video_fps="0")
     try:
-        b._clear_scene()
+        b.physics.clear()
         b.ctl.wait(0.5)
         x0 = b.scene.positions
         h = b.scene.mesh.handles[0]

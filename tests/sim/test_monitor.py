@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from autobag_bt.robot.backend import CancelToken, OutcomeStatus
-from sim.bag import get_bag
 from sim.demo import demo_primitive
-from sim.monitor import MonitorLimits, PhysicsError, PhysicsMonitor
-from sim.scene import build_scene
+from sim.physics.bag import get_bag
+from sim.physics.monitor import MonitorLimits, PhysicsError, PhysicsMonitor
+from sim.physics.scene import build_scene
 
 pytestmark = pytest.mark.sim
 
@@ -54,7 +54,7 @@ def test_a_reset_after_a_blow_up_makes_the_same_state(backend):
     backend.reset(seed=1, tier=1)
     clean, attempts = backend.positions(), backend.tier_report["attempts"]
     backend.scene.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 2  # an earlier blow-up
-    backend.monitor.rebase()
+    backend.physics.monitor.rebase()
     backend.reset(seed=1, tier=1)
     assert backend.tier_report["attempts"] == attempts
     assert np.array_equal(backend.positions(), clean)
@@ -65,7 +65,7 @@ def test_home_checks_on_its_own_schedule(backend, monkeypatch):
     # after it starts, not wherever the primitive before it left the step counter.
     backend.reset(seed=1, tier=1)
     calls = {"check": 0, "first_full": None}
-    check, strain = backend.monitor.check, backend.monitor.strain
+    check, strain = backend.physics.monitor.check, backend.physics.monitor.strain
 
     def spy_check(force=False):
         calls["check"] += 1
@@ -76,11 +76,11 @@ def test_home_checks_on_its_own_schedule(backend, monkeypatch):
             calls["first_full"] = calls["check"]
         return strain()
 
-    monkeypatch.setattr(backend.monitor, "check", spy_check)
-    monkeypatch.setattr(backend.monitor, "strain", spy_strain)
-    backend.monitor._count = 7  # part-way through a primitive's schedule
+    monkeypatch.setattr(backend.physics.monitor, "check", spy_check)
+    monkeypatch.setattr(backend.physics.monitor, "strain", spy_strain)
+    backend.physics.monitor._count = 7  # part-way through a primitive's schedule
     backend.home()
-    assert calls["first_full"] == backend.monitor.limits.every  # 3 without the rebase
+    assert calls["first_full"] == backend.physics.monitor.limits.every  # 3 without the rebase
 
 
 def test_a_blow_up_in_the_last_steps_is_a_fault(backend, monkeypatch):

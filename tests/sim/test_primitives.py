@@ -12,9 +12,10 @@ from autobag_bt.perception.segmentation import SegClass, Segmentation
 from autobag_bt.primitives import Arm
 from autobag_bt.robot.backend import OutcomeStatus
 from sim.backend import MujocoBackend, pixel_of
+from sim.config import MujocoConfig
 from sim.demo import demo_primitive, hold_handles, opening_axes, opening_pixel
-from sim.metrics import self_intersections
-from sim.skills import INSERT_RESIST, PULL_CLEARANCE
+from sim.physics.geometry import self_intersections
+from sim.skills.insertion import INSERT_RESIST, PULL_CLEARANCE
 from tests.sim.conftest import run
 
 pytestmark = pytest.mark.sim
@@ -132,7 +133,7 @@ def test_second_pin_pull_reaches_film_beside_the_held_gripper(backend):
     ],
 )
 def test_object_dropped_into_an_open_bag_stays_in_when_lifted(lumping):
-    backend = MujocoBackend(bag="train1", mass_lumping=lumping)
+    backend = MujocoBackend(MujocoConfig(bag="train1", mass_lumping=lumping))
     try:
         _drop_into_the_open_bag_and_lift(backend)
     finally:
@@ -188,7 +189,7 @@ def _drop_into_the_open_bag_and_lift(backend):
 def test_flat_handles_let_the_object_into_the_open_bag_and_it_stays_in_when_lifted():
     # The same drop as above with the masses lumped by area, where tent handles fallen over
     # the mouth carry the bottle at 15.5 N: flat two-layer handles fold away under it.
-    backend = MujocoBackend(bag="train1", handle_profile="flat")
+    backend = MujocoBackend(MujocoConfig(bag="train1", handle_profile="flat"))
     try:
         p = _held_open_insertion(backend)
         rim_before = backend.positions()[backend.scene.mesh.rim_ring][:, :2].mean(axis=0)
@@ -211,7 +212,7 @@ def test_a_bag_holding_a_bottle_shoved_sideways_stops_as_coulomb_says():
     # The bottle's weight presses the film under it onto the table. Braked as if that film
     # carried only its own few mg, a bag holding two bottles slid 30 cm after the second
     # dropped in (tier-1 seed 1, docs/evaluation.md sixteenth).
-    backend = MujocoBackend(bag="train1", handle_profile="flat")  # flat handles: the bottle goes in
+    backend = MujocoBackend(MujocoConfig(bag="train1", handle_profile="flat"))  # flat handles: the bottle goes in
     try:
         run(backend, _held_open_insertion(backend))
         assert backend.objects_in_bag() == 1
@@ -266,7 +267,7 @@ def test_dilate_whose_fingers_stop_at_once_still_withdraws_cleanly(backend):
 
 def _context_with_bag_at(backend, xy):
     """A skill context on tier-1 seed 0's bag moved so its centre is at ``xy`` (m), off the camera's axis."""
-    from sim.skills import SkillContext
+    from sim.skills.base import SkillContext
 
     backend.reset(seed=0, tier=1)
     sc = backend.scene
@@ -277,7 +278,7 @@ def _context_with_bag_at(backend, xy):
 def test_points_in_the_opening_are_read_on_the_camera_ray_at_the_rims_height(backend):
     # The overhead camera is a pinhole 1.5 m up: a standing bag's rim 12 cm off its axis is
     # seen about 3 cm further out than it is, more than Dilate's 2 cm finger offset.
-    from sim.scene import project
+    from sim.physics.scene import project
 
     ctx = _context_with_bag_at(backend, (0.12, 0.0))
     sc = ctx.scene
@@ -293,7 +294,7 @@ def test_points_in_the_opening_are_read_on_the_camera_ray_at_the_rims_height(bac
 def test_a_pixel_on_a_standing_handle_is_read_where_the_film_is(backend):
     # Pin-Pull's pull point is the film the pixel sees (a depth camera's reading), not the
     # table point under it: a handle top 45 cm up is seen well outside where it stands.
-    from sim.scene import project
+    from sim.physics.scene import project
 
     ctx = _context_with_bag_at(backend, (0.10, 0.05))
     x = ctx.scene.positions

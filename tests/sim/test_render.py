@@ -1,4 +1,4 @@
-"""SceneRenderer on its own small scene (sim.render.demo_scene_xml): labels, UV frames, occlusion, restoring."""
+"""SceneRenderer on its own small scene (tests/sim/demo_scene.py): labels, UV frames, occlusion, restoring."""
 
 import os
 import re
@@ -12,18 +12,9 @@ import pytest  # noqa: E402
 
 from autobag_bt.perception.segmentation import SegClass  # noqa: E402
 from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv  # noqa: E402
-from sim.render import (  # noqa: E402
-    CLEAN_UV,
-    FILM_MATERIAL,
-    HANDLE_MATERIAL,
-    RIM_MATERIAL,
-    SceneRenderer,
-    UVStyle,
-    bag_assets,
-    demo_scene_xml,
-    load_demo_scene,
-    material_class,
-)
+from sim.physics.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL  # noqa: E402
+from sim.render.overhead import CLEAN_UV, SceneRenderer, UVStyle, material_class  # noqa: E402
+from tests.sim.demo_scene import bag_assets, demo_scene_xml, load_demo_scene  # noqa: E402
 
 pytestmark = pytest.mark.sim
 

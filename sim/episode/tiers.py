@@ -13,11 +13,11 @@ trial with a bag that is ready for insertion. An upright opening that is large b
 but elongated (a slit) still needs Stage 2 and is tier 1.
 
 :func:`classify` makes that judgement from the simulator's ground truth: the opening's
-outward normal (rim polygon, :func:`sim.metrics.opening`), how much rim the overhead
+outward normal (rim polygon, :func:`sim.physics.geometry.opening`), how much rim the overhead
 camera sees, and A_CH, E_CH and S measured on the ground-truth labels exactly as the controller
 measures them (:func:`autobag_bt.perception.metrics.compute_metrics`), so that a state the controller
 would already call ready is never filed as tier 1. The
-thresholds are in :class:`TierCriteria`; :func:`sim.initial.initial_state` recipes are
+thresholds are in :class:`TierCriteria`; :func:`sim.episode.initial.initial_state` recipes are
 checked against them after every reset, so a trial asked for tier 2 really starts in one.
 """
 

@@ -5,7 +5,7 @@ their targets. Each physics step it polls the cancel token, applies the air and 
 friction forces, steps MuJoCo, lets over-pulled grasp layers slip, watches for faults
 and, in real-time mode, waits for the wall clock. Motions are checked by the arm model
 before they start; failures surface as exceptions (:class:`PlanningError`,
-:class:`CancelledError`, :class:`GraspLostError`, :class:`~sim.monitor.PhysicsError`) that the
+:class:`CancelledError`, :class:`GraspLostError`, :class:`~sim.physics.monitor.PhysicsError`) that the
 backend maps to outcomes.
 """
 
@@ -20,10 +20,10 @@ import mujoco
 import numpy as np
 
 from autobag_bt.robot.backend import CancelToken
-from sim.air import AirModel, TableFriction
-from sim.arms import ArmModel, Gripper, rotation
-from sim.monitor import PhysicsMonitor
-from sim.scene import OBJECT_HEIGHT, OBJECT_MASS, Scene
+from sim.physics.air import AirModel, TableFriction
+from sim.physics.arms import ArmModel, Gripper, rotation
+from sim.physics.monitor import PhysicsMonitor
+from sim.physics.scene import OBJECT_HEIGHT, OBJECT_MASS, Scene
 
 Pose = tuple[np.ndarray, np.ndarray]
 """A TCP pose: position (3,) and rotation matrix (3, 3)."""

@@ -25,7 +25,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from sim.scene import FINGER_CONTACT, FINGER_HALF, JAW_OPEN, OBJECT_HEIGHT, WRIST_OFFSET, Scene
+from sim.physics.scene import FINGER_CONTACT, FINGER_HALF, JAW_OPEN, OBJECT_HEIGHT, WRIST_OFFSET, Scene
 
 ARMS = ("left", "right")
 """Gripper names."""
@@ -175,7 +175,7 @@ class Gripper:
 
     @property
     def wrist(self) -> np.ndarray:
-        """Commanded wrist point (tool axis, :data:`~sim.scene.WRIST_OFFSET` above the TCP)."""
+        """Commanded wrist point (tool axis, :data:`~sim.physics.scene.WRIST_OFFSET` above the TCP)."""
         return self.pos + self.rot[:, 2] * WRIST_OFFSET
 
     def set_target(self, pos: np.ndarray, rot: np.ndarray) -> None:

@@ -17,12 +17,14 @@ so a seed fixes the trial. Each recipe runs ~2-3 s of simulated time with self-c
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Callable
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from sim.backend import MujocoBackend
+from sim.physics.world import Physics
+
+Field = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""An extra force field ``field(x, v) -> (N, 3)`` on the bag's vertices (N)."""
 
 
 def _rz(t: float) -> np.ndarray:
@@ -43,9 +45,9 @@ def _place(points: np.ndarray, rot: np.ndarray, offset: np.ndarray, radius: floa
     return p
 
 
-def _run(backend: MujocoBackend, duration: float, field=None) -> None:  # noqa: ANN001
+def _run(physics: Physics, duration: float, field: Field | None = None) -> None:
     """Step for ``duration`` with an optional extra force field ``field(x, v) -> (N, 3)``."""
-    ctl = backend.ctl
+    ctl = physics.ctl
     ctl.field = field
     try:
         ctl.wait(duration)
@@ -53,7 +55,7 @@ def _run(backend: MujocoBackend, duration: float, field=None) -> None:  # noqa: 
         ctl.field = None
 
 
-def _mass_ratio(backend: MujocoBackend) -> np.ndarray:
+def _mass_ratio(physics: Physics) -> np.ndarray:
     """``(N, 1)`` each vertex's mass over the mean; all ones with ``mass_lumping="uniform"``.
 
     The recipes' fields were tuned on vertices of one mass (34 mg). Tier 1's squeeze and
@@ -71,13 +73,13 @@ def _mass_ratio(backend: MujocoBackend) -> np.ndarray:
     sprang back upright or sideways: train1's seeds 0-9 found a tier-3 state for 3 of
     10 (this: 6 of 10).
     """
-    sc = backend.scene
+    sc = physics.scene
     if sc.mesh.spec.mass_lumping == "uniform":
         return np.ones((sc.mesh.nvert, 1))
     return (sc.vertex_mass / sc.vertex_mass.mean())[:, None]
 
 
-def _scaled(field, scale: np.ndarray):  # noqa: ANN001, ANN202
+def _scaled(field: Field, scale: np.ndarray) -> Field:
     """``field`` with every vertex's force multiplied by ``scale`` (``(N, 1)``)."""
 
     def scaled(x: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -86,7 +88,7 @@ def _scaled(field, scale: np.ndarray):  # noqa: ANN001, ANN202
     return scaled
 
 
-def _press(height_end: float, duration: float, rate: np.ndarray, k: float = 0.5):  # noqa: ANN202
+def _press(height_end: float, duration: float, rate: np.ndarray, k: float = 0.5) -> Field:
     """A force field like a board lowered onto the bag to ``height_end`` over ``duration``.
 
     ``rate``: each vertex's damping scale, ``(N, 1)`` (:func:`_mass_ratio`, or ones
@@ -109,11 +111,11 @@ def _press(height_end: float, duration: float, rate: np.ndarray, k: float = 0.5)
     return field
 
 
-def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, strength: float = 1.0) -> None:
+def initial_state(physics: Physics, tier: int, rng: np.random.Generator, strength: float = 1.0) -> None:
     """Put the bag into a seeded initial state of ``tier`` and let it settle.
 
     Args:
-        backend: The backend (its scene is at the model's reference state).
+        physics: The cell (its scene at the model's reference state).
         tier: 1, 2 or 3.
         rng: The trial's random generator.
         strength: How hard to adjust (1: the plain recipe). The reset raises it when
@@ -121,13 +123,13 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
             harder, tier 3 pushes the crumpled bag together harder.
 
     """
-    sc = backend.scene
+    sc = physics.scene
     mesh = sc.mesh
     r = mesh.spec.radius
     yaw = float(rng.uniform(-math.pi, math.pi))
     offset = rng.uniform(-0.04, 0.04, size=2)
     rest = mesh.points
-    rate = _mass_ratio(backend)
+    rate = _mass_ratio(physics)
     if tier == 1:
         sc.set_positions(_place(rest, _rz(yaw), offset, r))
         depth_axis = _rz(yaw)[:, 1]  # rest y: front (-) to back (+)
@@ -146,17 +148,17 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
             f[upper] = 0.02 * weight * pull - 0.0005 * rate[upper] * v[upper]
             return f
 
-        _run(backend, 0.8, field)
-        _run(backend, 1.0)
+        _run(physics, 0.8, field)
+        _run(physics, 1.0)
         return
     face = math.pi / 2 if rng.random() < 0.5 else -math.pi / 2  # lie on the front or on the back
     sc.set_positions(_place(rest, _rz(yaw) @ _rz(math.pi / 2) @ _rx(face), offset, r))
     if tier == 2:
-        _run(backend, 1.0, _press(0.012, 0.6, rate))
+        _run(physics, 1.0, _press(0.012, 0.6, rate))
     else:
         # Tier 3's fields move every vertex at the same acceleration (see _mass_ratio).
         accel, rate = rate, np.ones_like(rate)
-        _run(backend, 1.0, _scaled(_press(0.012, 0.6, rate), accel))
+        _run(physics, 1.0, _scaled(_press(0.012, 0.6, rate), accel))
         # Picked up by a random spot and dropped: the bag lands crumpled.
         x0 = sc.positions
         spot = x0[int(rng.integers(len(x0)))]
@@ -173,7 +175,7 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
             f[patch] = 1.0 * (target - x[patch]) - 0.02 * rate[patch] * v[patch]
             return f
 
-        _run(backend, 1.2, _scaled(hold, accel))
+        _run(physics, 1.2, _scaled(hold, accel))
         # Pushed together from its outline towards its centre: compressed, as the
         # paper's example of a tier-3 state.
         k = 0.003 * strength * float(rng.uniform(0.8, 1.2))  # ~0.6 mN a vertex at 20 cm, like tier 1's squeeze
@@ -184,5 +186,5 @@ def initial_state(backend: MujocoBackend, tier: int, rng: np.random.Generator, s
             f[:, :2] = -k * (x[:, :2] - c) - 0.0005 * rate * v[:, :2]
             return f
 
-        _run(backend, 0.8 * strength, _scaled(gather, accel))
-    _run(backend, 0.8)
+        _run(physics, 0.8 * strength, _scaled(gather, accel))
+    _run(physics, 0.8)

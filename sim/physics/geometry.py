@@ -18,8 +18,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from sim.bag import BagMesh
-from sim.scene import project
+from sim.physics.bag import BagMesh
+from sim.physics.scene import project
 
 
 def opening(x: np.ndarray, mesh: BagMesh) -> tuple[np.ndarray, np.ndarray, float]:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sim.scene import Scene
+from sim.physics.scene import Scene
 
 
 class PhysicsError(RuntimeError):

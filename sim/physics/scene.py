@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from autobag_bt.robot.camera import CameraModel
-from sim.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL, BagMesh, BagSpec, build_mesh, get_bag
+from sim.physics.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL, BagMesh, BagSpec, build_mesh, get_bag
 
 PERCEPTION_RESOLUTION: tuple[int, int] = (160, 120)
 """(width, height) of the frames the perception sees: 6 mm per pixel over a 0.96 x 0.72 m view."""
@@ -131,7 +131,7 @@ def _gripper_xml(name: str, pos: tuple[float, float, float], rgba: str) -> str:
 BAG_FLEX = "bag"
 """Name of the bag's flex (its body, and its handles unless they are a flex of their own)."""
 HANDLE_FLEX = "bag_handles"
-"""Name of the handles' flex when :attr:`sim.bag.BagSpec.handle_thickness` is set."""
+"""Name of the handles' flex when :attr:`sim.physics.bag.BagSpec.handle_thickness` is set."""
 
 
 @dataclass(frozen=True)
@@ -425,7 +425,7 @@ def build_scene(bag: str | BagSpec, *, timestep: float = TIMESTEP) -> Scene:
     """Compile the work cell for a bag.
 
     Args:
-        bag: Bag name (see :data:`sim.bag.BAGS`) or parameters.
+        bag: Bag name (see :data:`sim.physics.bag.BAGS`) or parameters.
         timestep: Physics step (s).
 
     Returns:

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.bag import BagMesh
-from sim.metrics import opening
+from sim.physics.bag import BagMesh
+from sim.physics.geometry import opening
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,7 @@ class AirModel:
         self.pressure = 0.0
 
     def mouth(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """Centre, outward unit normal and area of the opening (see :func:`sim.metrics.opening`)."""
+        """Centre, outward unit normal and area of the opening (see :func:`sim.physics.geometry.opening`)."""
         return opening(x, self.mesh)
 
     def forces(self, x: np.ndarray, v: np.ndarray, dt: float) -> np.ndarray:

@@ -7,7 +7,7 @@ tops. The rest shape is open on purpose: MuJoCo's shell bending is measured from
 rest configuration, so an open rest shape gives the film the slight "memory" a real
 bag's creases and gussets give it (see ``docs/sim.md``: a bag whose rest shape is flat,
 or whose bottom is a seam line, never stands). The states the trials start from are made
-by physics from the rest shape (:mod:`sim.initial`: squeezed, pressed flat, crumpled).
+by physics from the rest shape (:mod:`sim.episode.initial`: squeezed, pressed flat, crumpled).
 
 Every vertex has a label from :class:`autobag_bt.perception.segmentation.SegClass` (bag, rim band,
 handle) and every triangle a material name (``bag_film``, ``bag_rim``, ``bag_handle``),
@@ -72,7 +72,7 @@ class BagSpec:
         poisson: Poisson's ratio.
         thickness: Shell thickness used by the elasticity (m).
         handle_thickness: Shell thickness of the handles (m), or ``None`` for the body's
-            ``thickness``. When set, :mod:`sim.scene` makes the handles a second flex tied to
+            ``thickness``. When set, :mod:`sim.physics.scene` makes the handles a second flex tied to
             the rim (MuJoCo's elasticity is per flex): handles of the real 20 um film give
             way under a pushing object, where body-thickness handles (~15x stiffer in
             bending) shove the whole 10 g bag (``docs/sim.md``).

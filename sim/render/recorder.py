@@ -15,7 +15,7 @@ from collections import deque
 import mujoco
 import numpy as np
 
-from sim.render import skin_only_option
+from sim.render.overhead import skin_only_option
 
 VIEW_SIZE = (320, 240)
 """Width and height (px) of a motion frame."""

@@ -1,0 +1,98 @@
+"""The MuJoCo backend's configuration: every setting ``--option KEY=VALUE`` may change.
+
+One frozen dataclass, checked when it is made: a value of the wrong type or out of its
+range raises :class:`~autobag_bt.robot.options.OptionError` naming the key and the valid
+range, before any scene is built. ``autobag-bt run --option help`` prints the table
+:func:`autobag_bt.robot.options.describe` makes of it; ``result.json`` and
+``summary.json`` record the whole configuration a trial ran with. What each film
+setting means physically is in ``docs/sim.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from autobag_bt.robot import options
+from autobag_bt.robot.options import option
+from sim.physics.air import FrictionParams
+from sim.physics.bag import BAGS, HANDLE_PROFILES, MASS_LUMPING, BagSpec, get_bag
+from sim.physics.scene import PERCEPTION_RESOLUTION
+from sim.physics.world import SELF_COLLISION_POLICIES
+
+FRICTION_MODELS = {"own": FrictionParams(), "shared": FrictionParams(share_weight=True)}
+"""Named table-friction models (``--option friction=NAME``): ``own``, the default, caps each
+touching vertex at ``mu`` times its own weight; ``shared`` adds the rest of the bag's weight
+(see :class:`sim.physics.air.FrictionParams`)."""
+MAX_FRAME = (1280, 960)
+"""Largest overhead frame (px): the scene's offscreen buffer."""
+
+
+@dataclass(frozen=True)
+class MujocoConfig:
+    """Settings of one simulated cell (``--option KEY=VALUE``; ``--bag``, ``--tier``, ``--seed`` set three of them)."""
+
+    bag: str = option("train1", help="bag to simulate (test is held out from training)", choices=tuple(BAGS))
+    seed: int | None = option(None, help="default seed of reset (none: 0)", minimum=0)
+    tier: int | None = option(None, help="initial-state tier (none: drawn from the seed)", minimum=1, maximum=3)
+    resolution: tuple[int, int] = option(
+        PERCEPTION_RESOLUTION, help="overhead frame the perception sees, WxH", unit="px", minimum=32, maximum=1280
+    )
+    self_collision: str = option(
+        "always", help="when the film collides with itself (docs/sim.md)", choices=SELF_COLLISION_POLICIES
+    )
+    realtime: bool = option(False, help="pace the simulation to the wall clock")
+    friction: str = option("own", help="table friction model", choices=tuple(FRICTION_MODELS))
+    video_fps: float = option(
+        10.0,
+        help="motion video frames per simulated second (0: none); about 4 ms of CPU a frame",
+        unit="1/s",
+        minimum=0.0,
+        maximum=50.0,
+    )
+    thickness: float | None = option(
+        None, help="film thickness of the body", unit="m", minimum=0.0, maximum=1e-3, exclusive_minimum=True
+    )
+    handle_thickness: float | None = option(
+        None,
+        help="film thickness of the handles (a flex of their own)",
+        unit="m",
+        minimum=0.0,
+        maximum=1e-3,
+        exclusive_minimum=True,
+    )
+    young: float | None = option(
+        None, help="Young's modulus of the film", unit="Pa", minimum=0.0, maximum=1e11, exclusive_minimum=True
+    )
+    bending_yield: float | None = option(
+        None, help="plastic yield strain in bending (0: elastic)", minimum=0.0, maximum=1.0
+    )
+    mass_lumping: str | None = option(None, help="how the film's mass is shared by its vertices", choices=MASS_LUMPING)
+    handle_profile: str | None = option(None, help="rest shape of the handle loops", choices=HANDLE_PROFILES)
+
+    def __post_init__(self) -> None:
+        options.check(self)
+        w, h = self.resolution
+        if w > MAX_FRAME[0] or h > MAX_FRAME[1]:
+            raise options.OptionError(
+                f"option resolution: {w}x{h} is out of range; valid: 32x32 to {MAX_FRAME[0]}x{MAX_FRAME[1]} px"
+            )
+
+    def bag_spec(self) -> BagSpec:
+        """The bag with this configuration's film settings applied."""
+        spec = get_bag(self.bag)
+        film = {
+            "thickness": self.thickness,
+            "young": self.young,
+            "handle_thickness": self.handle_thickness,
+            "mass_lumping": self.mass_lumping,
+            "handle_profile": self.handle_profile,
+        }
+        changes = {k: v for k, v in film.items() if v is not None}
+        if self.bending_yield is not None:
+            changes["yield_strain"] = (spec.yield_strain[0], self.bending_yield)
+        return spec.with_film(**changes) if changes else spec
+
+    @property
+    def friction_params(self) -> FrictionParams:
+        """The named table-friction model."""
+        return FRICTION_MODELS[self.friction]

@@ -1,0 +1,55 @@
+"""The paper's primitives, executed physically in the simulated cell, grouped by stage.
+
+* :mod:`sim.skills.base`: the skill context and what every primitive shares.
+* :mod:`sim.skills.recenter`: Recenter.
+* :mod:`sim.skills.stage1`: Shake, Compress, Flip (and Fold, for data collection).
+* :mod:`sim.skills.stage2`: Rotate, Dilate.
+* :mod:`sim.skills.insertion`: InsertObjects, PinPull, Lift.
+
+:func:`skill_for` gives the implementation of a primitive.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from autobag_bt.primitives import (
+    Compress,
+    Dilate,
+    Flip,
+    Fold,
+    InsertObjects,
+    Lift,
+    PinPull,
+    Primitive,
+    Recenter,
+    Rotate,
+    Shake,
+)
+from sim.skills.base import SkillContext
+from sim.skills.insertion import insert_objects, lift, pin_pull
+from sim.skills.recenter import recenter
+from sim.skills.stage1 import compress, flip, fold, shake
+from sim.skills.stage2 import dilate, rotate
+
+Skill = Callable[[SkillContext, Primitive], None]
+"""A physical primitive: moves the grippers through the context's controller, records measurements in ``ctx.data``."""
+
+SKILLS: dict[type[Primitive], Skill] = {
+    Recenter: recenter,
+    Rotate: rotate,
+    Shake: shake,
+    Fold: fold,
+    Compress: compress,
+    Flip: flip,
+    Dilate: dilate,
+    PinPull: pin_pull,
+    InsertObjects: insert_objects,
+    Lift: lift,
+}
+"""Primitive type -> physical implementation."""
+
+
+def skill_for(primitive: Primitive) -> Skill:
+    """The implementation of a primitive's type."""
+    return SKILLS[type(primitive)]
