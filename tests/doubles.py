@@ -9,8 +9,11 @@ failures the same way. Everything sent is kept in :attr:`ScriptedBackend.execute
 
 from __future__ import annotations
 
+import dataclasses
 import threading
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -21,6 +24,7 @@ from autobag_bt.primitives import Arm, Primitive
 from autobag_bt.robot.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
 from autobag_bt.robot.camera import CameraModel
 from autobag_bt.robot.executor import PrimitiveExecutor
+from autobag_bt.robot.options import option
 from autobag_bt.robot.workspace import Workspace
 from autobag_bt.tree.context import Context
 from tests import segmentations as S
@@ -183,3 +187,28 @@ def bag_states() -> dict[str, np.ndarray]:
         "off_centre": S.flat_bag(centre=(215, 128), size=(60, 50)).labels,
         "ready_off_centre": S.open_bag(centre=(200, 128), rim_axes=(40, 32)).labels,
     }
+
+
+@dataclass(frozen=True)
+class DoubleConfig:
+    """The options a scripted backend takes from the command line (the ones a test sets are passed on)."""
+
+    bag: str | None = option(None, help="bag name")
+    seed: int | None = option(None, help="default seed", minimum=0)
+    tier: int | None = option(None, help="initial-state tier", minimum=1, maximum=3)
+    friction: str | None = option(None, help="table friction model")
+
+
+class BackendEntryPoint:
+    """An ``autobag_bt.backends`` entry point whose class calls ``factory`` with the options that were set."""
+
+    Config = DoubleConfig
+
+    def __init__(self, factory: Callable[..., Any]) -> None:
+        self.factory = factory
+
+    def load(self) -> BackendEntryPoint:
+        return self
+
+    def __call__(self, config: DoubleConfig) -> Any:
+        return self.factory(**{k: v for k, v in dataclasses.asdict(config).items() if v is not None})

@@ -8,7 +8,7 @@ import pytest
 import autobag_bt.trial.sweep  # noqa: F401  (imported before any test swaps sys.stderr)
 from autobag_bt.cli import main
 from autobag_bt.robot import registry as backend_registry
-from tests.doubles import TruthBackend, bag_states
+from tests.doubles import BackendEntryPoint, TruthBackend, bag_states
 
 TREE = "trees/autobag.yaml"
 
@@ -61,14 +61,6 @@ def test_docs_parameters_are_current(capsys):
     assert capsys.readouterr().out == committed, "regenerate with: make docs"
 
 
-class _EP:
-    def __init__(self, factory):
-        self.factory = factory
-
-    def load(self):
-        return self.factory
-
-
 @pytest.fixture
 def scripted_backend(monkeypatch):
     made = []
@@ -79,7 +71,7 @@ def scripted_backend(monkeypatch):
         made.append(b)
         return b
 
-    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"scripted": _EP(factory)})
+    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"scripted": BackendEntryPoint(factory)})
     return made
 
 
@@ -206,7 +198,9 @@ def test_evaluate_reports_progress_on_the_stderr_of_the_call(tmp_path, scripted_
 
 def _run_on(backend, tmp_path, monkeypatch):
     """``autobag-bt run`` of the tree on ``backend`` (registered as "scripted"): exit code and result.json."""
-    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"scripted": _EP(lambda **o: backend)})
+    monkeypatch.setattr(
+        backend_registry, "registered_backends", lambda: {"scripted": BackendEntryPoint(lambda **o: backend)}
+    )
     out = tmp_path / "run"
     rc = main(["run", TREE, "--backend", "scripted", "--perception", "oracle", "--seed", "0", "--out", str(out)])
     return rc, json.loads((out / "result.json").read_text())

@@ -1,49 +1,15 @@
-"""Perception service, skill runner, workspace, camera and backend registry."""
+"""The primitive executor: workspace refusals, planning errors, holding, faults, one primitive at a time."""
 
-import numpy as np
 import pytest
 
-from autobag_bt.perception.oracle import OraclePerception
-from autobag_bt.perception.registry import load_model
-from autobag_bt.perception.service import PerceptionService
-from autobag_bt.primitives import ALL_PRIMITIVES, Arm, Dilate, Fold, InsertObjects, Lift, PinPull, Recenter, Shake
+from autobag_bt.primitives import Arm, Lift, Shake
 from autobag_bt.robot.backend import CancelToken, Outcome, OutcomeStatus
-from autobag_bt.robot.camera import CameraModel
 from autobag_bt.robot.executor import PrimitiveExecutor
-from autobag_bt.robot.registry import UnknownBackendError, load_backend
-from autobag_bt.robot.workspace import Workspace
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
 
 def backend(**kw):
     return ScriptedBackend(bag_states(), "flat", **kw)
-
-
-def test_perception_runs_once_per_frame():
-    b = backend()
-    svc = PerceptionService(OraclePerception())
-    obs = b.observe()
-    assert svc.segment(obs) is svc.segment(obs)
-    svc.segment(b.observe())
-    assert svc.calls == 2
-
-
-def test_oracle_refuses_frames_without_ground_truth():
-    obs = backend().observe()
-    obs = type(obs)(rgb=obs.rgb, camera=obs.camera, index=obs.index)
-    with pytest.raises(ValueError, match="only the simulator"):
-        OraclePerception().segment(obs)
-
-
-def test_unknown_perception_model_lists_known():
-    with pytest.raises(LookupError, match="Did you mean 'oracle'"):
-        load_model("oracel")
-
-
-def test_unknown_backend_lists_registered_and_how_to_register():
-    with pytest.raises(UnknownBackendError, match="Registered backends: .*mujoco") as e:
-        load_backend("mujocco")
-    assert "Did you mean 'mujoco'" in str(e.value) and "entry-points" in str(e.value)
 
 
 def test_workspace_refusal_is_recorded_and_never_sent():
@@ -116,60 +82,6 @@ def test_one_primitive_at_a_time():
         runner.start(Shake(point=(128.0, 128.0)), node="second")
     runner.close()
     assert runner.records[0].outcome.status is OutcomeStatus.CANCELLED
-
-
-def test_camera_round_trip_and_scale():
-    cam = CameraModel.top_down(160, 120, 0.9, 0.675)
-    px = np.array([[0.0, 0.0], [159.0, 119.0], [80.0, 60.0]])
-    assert np.allclose(cam.table_to_pixel(cam.pixel_to_table(px)), px)
-    assert cam.metres_per_pixel() == pytest.approx(0.9 / 160)
-    x, y = cam.pixel_to_table((0.0, 0.0))
-    assert x < 0 < y  # row 0 is the far edge (+y), column 0 the left (-x)
-
-
-def test_workspace_checks_every_point_a_primitive_visits():
-    cam = CameraModel.top_down(160, 120, 0.9, 0.675)
-    ws = Workspace()
-    assert ws.check(Recenter(point=(80.0, 60.0)), cam) is None
-    assert "outside" in ws.check(Fold(point=(150.0, 60.0)), cam)  # 28 cm outward from x = 0.4 m
-    assert "outside" in ws.check(Lift(height=0.9), cam)
-    wide = Dilate(left=(70.0, 60.0), right=(90.0, 60.0), distance=0.5)
-    assert "outside" in ws.check(wide, cam)
-    # A pin point off the table is refused; a holding gripper's (no pin point) is not visited.
-    assert "outside" in ws.check(PinPull(pin=(1.0, 60.0), pull=(80.0, 60.0)), cam)
-    assert ws.check(PinPull(pin=None, pull=(80.0, 60.0)), cam) is None
-
-
-def test_every_primitive_serialises_with_its_kind():
-    for cls in ALL_PRIMITIVES:
-        assert cls.kind in {
-            "Recenter",
-            "Rotate",
-            "Shake",
-            "Fold",
-            "Compress",
-            "Flip",
-            "Dilate",
-            "PinPull",
-            "InsertObjects",
-            "Lift",
-        }
-    assert Shake(point=(1.0, 2.0)).to_dict() == {
-        "kind": "Shake",
-        "point": [1.0, 2.0],
-        "repetitions": 3,
-        "amplitude": 0.7,
-        "frequency": 0.4,
-        "lift_height": 0.45,
-    }
-
-
-def test_insertion_names_its_objects_and_refuses_a_negative_first():
-    p = InsertObjects(targets=((1.0, 2.0),), first_object=1)
-    assert list(p.objects) == [1] and p.to_dict()["first_object"] == 1
-    assert list(InsertObjects(targets=((1.0, 2.0), (3.0, 4.0))).objects) == [0, 1]
-    with pytest.raises(ValueError, match="first_object must be >= 0"):
-        InsertObjects(targets=((1.0, 2.0),), first_object=-1)
 
 
 def test_a_new_primitive_waits_for_a_cancelled_one_to_wind_down():

@@ -13,7 +13,7 @@ from autobag_bt.robot.backend import OutcomeStatus
 from autobag_bt.tree.loader import load_tree
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
-TREE = Path(__file__).resolve().parents[1] / "trees" / "autobag.yaml"
+TREE = Path(__file__).resolve().parents[2] / "trees" / "autobag.yaml"
 LIFT = ["PinPull", "PinPull", "Lift"]
 FINISH = ["InsertObjects", "InsertObjects", *LIFT]  # one object per action
 
