@@ -35,9 +35,26 @@ def rotate(ctx: SkillContext, p: Rotate) -> None:
     place(ctx, arm, g.pos[:2])
 
 
+def dilate_start(ctx: SkillContext, p: Dilate) -> tuple[np.ndarray, np.ndarray]:
+    """Where Dilate's fingers go into the opening: the ``(x, y)`` (m) of the left and right TCP.
+
+    The two pixels name the opening centre (their midpoint, a point in the opening: on its
+    camera ray at the rim's height, :meth:`~sim.skills.base.SkillContext.opening_xy`) and
+    the fingers' spacing (their distance on the table plane, in the core's metres: the
+    paper's offset each way). The spacing is kept as it is at the rim's height rather than
+    read off each pixel's own ray, where the perspective would shrink it by ``1 - z / H``:
+    a 4 cm spacing at a 37 cm rim is 3.0 cm, the arms' smallest TCP gap.
+    """
+    mid = ((p.left[0] + p.right[0]) / 2, (p.left[1] + p.right[1]) / 2)
+    centre, _ = ctx.opening_xy(mid)
+    half = (ctx.xy(p.right) - ctx.xy(p.left)) / 2
+    return centre - half, centre + half
+
+
 def dilate(ctx: SkillContext, p: Dilate) -> None:
     """Lower both closed grippers into the opening, spread them along theta by d or until the torque limit."""
-    (lxy, ltop), (rxy, rtop) = ctx.opening_xy(p.left), ctx.opening_xy(p.right)
+    lxy, rxy = dilate_start(ctx, p)
+    ltop, rtop = ctx.rim_height(lxy), ctx.rim_height(rxy)
     dl, dr = (np.array(v) for v in p.directions())
     rot = {a: tool_frame(math.atan2(v[1], v[0]), p.alpha) for a, v in (("left", dl), ("right", dr))}
     # Each finger goes in below the rim it will push: a tilted rim is lower on one side.
@@ -48,6 +65,7 @@ def dilate(ctx: SkillContext, p: Dilate) -> None:
     for g in ctx.grippers.values():
         g.closed = True
     targets = {a: (np.array([*xy, depth[a]]), rot[a]) for a, xy in (("left", lxy), ("right", rxy))}
+    ctx.data["start_tcp_gap_m"] = round(float(np.linalg.norm(targets["left"][0] - targets["right"][0])), 4)
     # Fly above, then go down with the fingers touching the film.
     above = {a: (np.array([*t[0][:2], max(ctx.clearance(t[0][:2]), t[0][2])]), t[1]) for a, t in targets.items()}
     for a in above:
