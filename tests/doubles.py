@@ -40,8 +40,9 @@ class ScriptedBackend:
         initial: Name of the first state.
         transitions: Primitive kind -> next state name, or a list consumed per call
             (the last entry repeats).
-        outcomes: Primitive kind -> list of outcome statuses consumed per call
-            (``DONE`` once empty). A non-DONE outcome leaves the state unchanged.
+        outcomes: Primitive kind -> list of outcome statuses (or whole outcomes, to script
+            a message) consumed per call (``DONE`` once empty). A non-DONE outcome leaves
+            the state unchanged.
         block: Make ``execute`` wait until cancelled (interrupt tests).
 
     Attributes:
@@ -56,7 +57,7 @@ class ScriptedBackend:
         states: Mapping[str, np.ndarray | Segmentation],
         initial: str,
         transitions: Mapping[str, str | list[str]] | None = None,
-        outcomes: Mapping[str, list[OutcomeStatus]] | None = None,
+        outcomes: Mapping[str, list[OutcomeStatus | Outcome]] | None = None,
         calibration: BagCalibration | None = None,
         block: bool = False,
     ) -> None:
@@ -109,7 +110,8 @@ class ScriptedBackend:
                 threading.Event().wait(0.005)
             return Outcome(OutcomeStatus.CANCELLED, "cancelled")
         queue = self.outcomes.get(primitive.kind)
-        status = queue.pop(0) if queue else OutcomeStatus.DONE
+        scripted = queue.pop(0) if queue else OutcomeStatus.DONE
+        status, message = (scripted.status, scripted.message) if isinstance(scripted, Outcome) else (scripted, "")
         if status is OutcomeStatus.DONE:
             nxt = self.transitions.get(primitive.kind)
             if isinstance(nxt, list):
@@ -117,7 +119,7 @@ class ScriptedBackend:
             if nxt is not None:
                 self.state = nxt
                 self.history.append(nxt)
-        return Outcome(status, holding=self.holding)
+        return Outcome(status, message, holding=self.holding)
 
     def home(self) -> Outcome:  # noqa: D102
         self.homed += 1

@@ -43,6 +43,11 @@ EDGE_INSET_PX = 3
 128-256 px frames a grasp on the outermost pixel often closes on the table."""
 
 
+REGRASP_DISTANCE = 0.02
+"""Table distance (m) within which a grasp counts as one that missed. Not in the paper: about
+a parallel-jaw pad's width (2 cm), so a grasp nearer than that closes on much the same film."""
+
+
 class NoGraspPointError(ValueError):
     """The region a grasp rule needs (bag, rim, handles) is not in the segmentation."""
 
@@ -136,6 +141,14 @@ def _nearest_on(mask: np.ndarray, p: Pixel) -> Pixel:
     return _pixel(*pts[i])
 
 
+def _away(pts: np.ndarray, avoid: Sequence[Pixel], avoid_px: float) -> np.ndarray:
+    """``(N,)`` bool: which of the ``(N, 2)`` points lie at least ``avoid_px`` from every point of ``avoid``."""
+    ok = np.ones(len(pts), dtype=bool)
+    for a in avoid:
+        ok &= np.hypot(pts[:, 0] - a[0], pts[:, 1] - a[1]) >= avoid_px
+    return ok
+
+
 def _boundary(mask: np.ndarray) -> np.ndarray:
     """Distinct ``(u, v)`` pixels of the mask's outer contours."""
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -163,40 +176,57 @@ def visible_handles(seg: Segmentation, min_pixels: int = PAPER.thresholds.handle
 # --- sampling (data collection, Shake fallback) ----------------------------------------
 
 
-def sample_on_bag(seg: Segmentation, rng: np.random.Generator) -> Pixel:
+def sample_on_bag(
+    seg: Segmentation, rng: np.random.Generator, avoid: Sequence[Pixel] = (), avoid_px: float = 0.0
+) -> Pixel:
     """A pixel drawn uniformly from the bag (data collection: Rotate, Compress).
 
     Args:
         seg: The frame's segmentation.
         rng: Random generator.
+        avoid: Points to keep away from (grasps that missed).
+        avoid_px: Distance (px) the pixel keeps from each of ``avoid``.
 
     Returns:
         The centre of a bag pixel.
 
     Raises:
-        NoGraspPointError: If no bag is visible.
+        NoGraspPointError: If no bag is visible, or every bag pixel is near a point of ``avoid``.
 
     """
     mask, _ = _bag(seg)
-    i = int(rng.choice(np.flatnonzero(mask)))
+    flat = np.flatnonzero(mask)
+    if avoid:
+        flat = flat[_away(np.stack([flat % mask.shape[1], flat // mask.shape[1]], axis=1), avoid, avoid_px)]
+        if not len(flat):
+            raise NoGraspPointError(f"every bag pixel lies within {avoid_px:.1f} px of a grasp that missed")
+    i = int(rng.choice(flat))
     return _pixel(i % mask.shape[1], i // mask.shape[1])
 
 
-def sample_on_boundary(seg: Segmentation, rng: np.random.Generator) -> Pixel:
+def sample_on_boundary(
+    seg: Segmentation, rng: np.random.Generator, avoid: Sequence[Pixel] = (), avoid_px: float = 0.0
+) -> Pixel:
     """A pixel drawn uniformly from the bag's outer boundary (data collection: Shake, Fold).
 
     Args:
         seg: The frame's segmentation.
         rng: Random generator.
+        avoid: Points to keep away from (grasps that missed).
+        avoid_px: Distance (px) the pixel keeps from each of ``avoid``.
 
     Returns:
         The centre of a boundary pixel of the bag (each distinct pixel equally likely).
 
     Raises:
-        NoGraspPointError: If no bag is visible.
+        NoGraspPointError: If no bag is visible, or every boundary pixel is near a point of ``avoid``.
 
     """
     pts = _boundary(_bag(seg)[0])
+    if avoid:
+        pts = pts[_away(pts, avoid, avoid_px)]
+        if not len(pts):
+            raise NoGraspPointError(f"every boundary pixel lies within {avoid_px:.1f} px of a grasp that missed")
     return _pixel(*pts[int(rng.integers(len(pts)))])
 
 
@@ -224,7 +254,9 @@ def shake_point(
     return handles[0].centre if handles else sample_on_boundary(seg, rng)
 
 
-def compress_point(seg: Segmentation, inset_px: float = EDGE_INSET_PX) -> Pixel:
+def compress_point(
+    seg: Segmentation, inset_px: float = EDGE_INSET_PX, avoid: Sequence[Pixel] = (), avoid_px: float = 0.0
+) -> Pixel:
     """Compress grasp: the centre of the bag's bottom, inferred from the rim (Appendix heuristic).
 
     Fits the minimum-area rectangle to the bag's contour, takes the two corners farthest
@@ -232,25 +264,35 @@ def compress_point(seg: Segmentation, inset_px: float = EDGE_INSET_PX) -> Pixel:
     the point is on the bag at least ``inset_px`` from its edge (or, if the bag is too thin
     for that, merely on it). Without rim pixels the handles' centroid stands in for the
     rim (handles sit at the opening); with neither, there is no cue to the bottom and the
-    bag centre is returned.
+    bag centre is returned. Points within ``avoid_px`` of one of ``avoid`` (grasps that
+    missed) do not count as on the bag: the walk goes on past them toward the centre.
 
     Args:
         seg: The frame's segmentation.
         inset_px: Distance (px) to the background the point should have; an edge pixel
             has 1.
+        avoid: Points to keep away from.
+        avoid_px: Distance (px) the point keeps from each of ``avoid``.
 
     Returns:
         The grasp pixel, on the bag.
 
     Raises:
-        NoGraspPointError: If no bag is visible.
+        NoGraspPointError: If no bag is visible, or the whole walk (the bag centre
+            included) lies near points of ``avoid``.
 
     """
     mask, _ = _bag(seg)
     centre = bag_centre(seg)
+
+    def free(p: Pixel) -> Pixel:
+        if avoid and not _away(np.asarray([p]), avoid, avoid_px)[0]:
+            raise NoGraspPointError(f"the bottom's walk lies within {avoid_px:.1f} px of grasps that missed")
+        return p
+
     top = seg.rim if seg.rim.any() else seg.handles
     if not top.any():
-        return centre
+        return free(centre)
     ref = cv2.findNonZero(_u8(top)).reshape(-1, 2).mean(axis=0)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     corners = cv2.boxPoints(cv2.minAreaRect(max(contours, key=len)))
@@ -261,10 +303,11 @@ def compress_point(seg: Segmentation, inset_px: float = EDGE_INSET_PX) -> Pixel:
     path = start + np.linspace(0.0, 1.0, steps)[:, None] * (np.asarray(centre) - start)
     uv = np.clip(np.round(path).astype(int), 0, [mask.shape[1] - 1, mask.shape[0] - 1])
     depth = dt[uv[:, 1], uv[:, 0]]
+    away = _away(uv, avoid, avoid_px)
     for ok in (depth >= inset_px, depth > 0):
-        if ok.any():
-            return _pixel(*uv[int(np.argmax(ok))])
-    return centre
+        if (ok & away).any():
+            return _pixel(*uv[int(np.argmax(ok & away))])
+    return free(centre)
 
 
 def flip_points(seg: Segmentation, inset_px: int = EDGE_INSET_PX) -> tuple[Pixel, Pixel]:

@@ -26,6 +26,11 @@ class Budget(Protocol):
         """Counted primitives still allowed."""
         ...
 
+    @property
+    def first_record(self) -> int:
+        """Index in the executor's records of the first primitive started since the budget started."""
+        ...
+
     def allows(self, primitive: Primitive) -> bool:
         """Whether ``primitive`` may start now. Asking changes nothing."""
         ...

@@ -11,7 +11,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator
 from typing import Any, ClassVar
 
 import py_trees
@@ -21,20 +21,10 @@ from autobag_bt.params import PAPER
 from autobag_bt.perception import grasping
 from autobag_bt.primitives import Primitive, Recenter
 from autobag_bt.robot.backend import OutcomeStatus
-from autobag_bt.robot.executor import ActionRecord, PrimitiveHandle
+from autobag_bt.robot.executor import PrimitiveHandle
 from autobag_bt.tree.budget import budgets_above
-from autobag_bt.tree.leaves.base import PrimitiveAction, UsesContext
+from autobag_bt.tree.leaves.base import PrimitiveAction, UsesContext, in_a_row
 from autobag_bt.tree.nodes import NodeKind, ParamInfo, register_node
-
-
-def _in_a_row(records: Sequence[ActionRecord], like: Callable[[ActionRecord], bool]) -> int:
-    """How many of the last ``records`` in a row are ``like`` (0 if the last one is not)."""
-    n = 0
-    for r in reversed(records):
-        if not like(r):
-            break
-        n += 1
-    return n
 
 
 class _ContextDecorator(UsesContext, py_trees.decorators.Decorator):
@@ -128,7 +118,7 @@ class RecentreGuard(_ContextDecorator):
 
     def failed_recentres_in_a_row(self) -> int:
         """Recenters (by any guard) that did not end done since the last other primitive."""
-        return _in_a_row(
+        return in_a_row(
             self.ctx.executor.records,
             lambda r: isinstance(r.primitive, Recenter) and not (r.outcome is not None and r.outcome.status.ok),
         )
@@ -204,11 +194,16 @@ class ActionBudget(_ContextDecorator):
         self.refusals = 0
         self._first_record = len(self.context.executor.records) if self.context is not None else 0
 
+    @property
+    def first_record(self) -> int:
+        """Index in the executor's records of the first primitive started since this budget started."""
+        return self._first_record
+
     def refused_in_a_row(self) -> int:
         """Primitives the workspace check refused since the last one that was sent, under this budget."""
         if self.context is None:
             return 0
-        return _in_a_row(
+        return in_a_row(
             self.context.executor.records[self._first_record :],
             lambda r: r.outcome is not None and r.outcome.status is OutcomeStatus.REFUSED,
         )

@@ -117,6 +117,18 @@ def test_sampling_is_deterministic_for_a_seed(fn):
     assert len({fn(seg, g) for _ in range(20)}) > 1
 
 
+@pytest.mark.parametrize("fn", [G.sample_on_bag, G.sample_on_boundary])
+def test_sampling_keeps_away_from_grasps_that_missed(fn):
+    seg = S.flat_bag(size=(120, 60))
+    missed = [(68.0, 128.0), (128.0, 98.0)]
+    g = rng(3)
+    pts = np.array([fn(seg, g, missed, 20.0) for _ in range(300)])
+    assert all(on(seg.bag, p) for p in pts)
+    assert min(np.hypot(*(pts - m).T).min() for m in missed) >= 20.0
+    with pytest.raises(G.NoGraspPointError, match="grasp that missed"):
+        fn(seg, g, [(128.0, 128.0)], 500.0)
+
+
 # --- handles and Shake ----------------------------------------------------------------------
 
 
@@ -191,6 +203,21 @@ def test_compress_uses_handles_when_rim_hidden_and_centre_without_either():
     assert G.compress_point(seg) == G.bag_centre(seg)
     S.draw_disc(seg.labels, (70, 128), 6)  # handle on the left: bottom is on the right
     assert G.compress_point(seg)[0] > 180
+
+
+def test_compress_walks_on_past_grasps_that_missed():
+    seg = S.lying_bag(size=(140, 60))  # the bottom's walk runs along v = 128 from u = 198 to the centre
+    first = G.compress_point(seg)
+    second = G.compress_point(seg, avoid=[first], avoid_px=6.0)
+    third = G.compress_point(seg, avoid=[first, second], avoid_px=6.0)
+    assert second == pytest.approx((first[0] - 6, 128), abs=1.0)
+    assert third == pytest.approx((first[0] - 12, 128), abs=1.0)
+    assert G.compress_point(seg, avoid=[], avoid_px=6.0) == first
+    with pytest.raises(G.NoGraspPointError, match="grasps that missed"):
+        G.compress_point(seg, avoid=[(160.0, 128.0)], avoid_px=80.0)  # the walk and the centre
+    flat = S.flat_bag(size=(140, 60))  # no rim nor handle: the bag centre, or nothing
+    with pytest.raises(G.NoGraspPointError):
+        G.compress_point(flat, avoid=[G.bag_centre(flat)], avoid_px=3.0)
 
 
 # --- Flip, bag centre ---------------------------------------------------------------------------

@@ -1,5 +1,6 @@
 """Each action leaf alone: it builds the right primitive from the frame and reports its outcome."""
 
+import dataclasses
 import math
 import threading
 
@@ -8,8 +9,10 @@ import pytest
 from py_trees.common import Status
 
 from autobag_bt.params import PAPER
+from autobag_bt.perception import grasping
 from autobag_bt.primitives import Arm, Lift
-from autobag_bt.robot.backend import OutcomeStatus
+from autobag_bt.robot.backend import Outcome, OutcomeStatus
+from autobag_bt.tree.decorators import ActionBudget
 from autobag_bt.tree.leaves import actions as A
 from tests import segmentations as S
 from tests.doubles import ScriptedBackend, bag_states, make_context
@@ -274,3 +277,112 @@ def test_interrupt_cancels_the_running_skill():
     assert outcome is not None and outcome.status is OutcomeStatus.CANCELLED
     ctx.executor.close()
     assert not any(t.name.startswith("skill") and t.is_alive() for t in threading.enumerate())
+
+
+def _attempts(leaf, state, n, states=None, **kw):
+    """``n`` ticks of one leaf (each tick after a failure is a new attempt); the backend."""
+    backend = ScriptedBackend(states or bag_states(), state, **kw)
+    leaf.setup(context=make_context(backend))
+    for _ in range(n):
+        py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+    return backend
+
+
+COLLIDE = Outcome(OutcomeStatus.PLANNING_ERROR, "grippers would collide: TCPs 0.030 m apart")
+
+
+def test_a_leaf_that_failed_twice_the_same_way_sends_no_third():
+    leaf = A.DilateAction()
+    backend = _attempts(leaf, "upward", 4, outcomes={"Dilate": [COLLIDE] * 4})
+    assert backend.kinds() == ["Dilate", "Dilate"]
+    assert leaf.status == Status.FAILURE
+    assert leaf.feedback_message == (
+        "not sent again: its last 2 Dilate attempts ended planning_error: grippers would collide: TCPs 0.030 m apart"
+    )
+
+
+def test_failures_with_other_messages_or_between_successes_are_sent_again():
+    other = Outcome(OutcomeStatus.PLANNING_ERROR, "grippers would collide: TCPs 0.029 m apart")
+    done = Outcome(OutcomeStatus.DONE)
+    backend = _attempts(A.DilateAction(), "upward", 4, outcomes={"Dilate": [COLLIDE, other, COLLIDE, done]})
+    assert backend.kinds() == ["Dilate"] * 4
+    backend = _attempts(A.DilateAction(), "upward", 4, outcomes={"Dilate": [COLLIDE, done, COLLIDE, COLLIDE]})
+    assert backend.kinds() == ["Dilate"] * 4
+
+
+def test_the_same_refusal_twice_is_not_sent_a_third_time():
+    # Compress's bottom point is fixed by the frame; its lift leaves the workspace (a
+    # 0.7 m ceiling lowered to 0.5 m), refused before it is sent, the same way each time.
+    leaf = A.CompressAction()
+    backend = ScriptedBackend(bag_states(), "sideways")
+    backend._workspace = dataclasses.replace(backend.workspace, max_height=0.5)
+    ctx = make_context(backend)
+    leaf.setup(context=ctx)
+    for _ in range(4):
+        py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+    assert [r.outcome.status for r in ctx.executor.records] == [OutcomeStatus.REFUSED] * 2
+    assert backend.executed == [] and leaf.feedback_message.startswith(
+        "not sent again: its last 2 Compress attempts ended refused"
+    )
+
+
+def test_the_limit_holds_within_a_budget_and_a_new_budget_starts_afresh():
+    leaf = A.DilateAction()
+    root = ActionBudget(child=py_trees.decorators.Retry(name="loop", child=leaf, num_failures=10))
+    backend = ScriptedBackend(bag_states(), "upward", outcomes={"Dilate": [COLLIDE] * 6})
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.setup(context=make_context(backend))
+    for _ in range(3):
+        tree.tick()
+    assert backend.kinds() == ["Dilate"] * 2 and root.spent == 2 and root.status == Status.RUNNING
+    root.stop(Status.INVALID)  # the budget starts over on its next tick
+    tree.tick()
+    assert backend.kinds() == ["Dilate"] * 3
+
+
+def test_a_missed_compress_is_grasped_again_further_along_the_walk_to_the_centre():
+    leaf = A.CompressAction()
+    backend = _attempts(leaf, "sideways", 3, outcomes={"Compress": [OutcomeStatus.MISSED_GRASP] * 2})
+    first, second, third = (p.point for p in backend.executed)
+    d = leaf.regrasp_px()
+    assert math.dist(first, second) >= d and math.dist(first, third) >= d and math.dist(second, third) >= d
+    centre = grasping.bag_centre(S.seg(bag_states()["sideways"]))
+    assert math.dist(third, centre) < math.dist(second, centre) < math.dist(first, centre)
+    assert leaf.status == Status.SUCCESS
+
+
+def test_a_missed_handle_is_shaken_from_the_boundary_instead():
+    states = {"h": S.bag_with_handles(handle_centres=((88, 80),)).labels}
+    leaf = A.ShakeAction()
+    backend = _attempts(leaf, "h", 2, states, outcomes={"Shake": [OutcomeStatus.MISSED_GRASP]})
+    first, second = (p.point for p in backend.executed)
+    assert math.dist(first, (88, 80)) <= 2 and math.dist(first, second) >= leaf.regrasp_px()
+    assert second in {tuple(map(float, p)) for p in grasping._boundary(S.seg(states["h"]).bag.view("uint8"))}
+
+
+def test_a_missed_rotate_grasps_elsewhere_on_the_bag_with_the_same_turn():
+    leaf = A.RotateAction()
+    backend = _attempts(leaf, "upward", 2, outcomes={"Rotate": [OutcomeStatus.MISSED_GRASP]})
+    first, second = backend.executed
+    assert second.gamma == first.gamma and math.dist(first.point, second.point) >= leaf.regrasp_px()
+    assert S.seg(bag_states()["upward"]).bag[round(second.point[1]), round(second.point[0])]
+
+
+def test_a_missed_flip_is_not_sent_again_at_the_same_points():
+    # Flip has one rule: the same frame gives the same ends, so the leaf fails unsent.
+    leaf = A.FlipAction()
+    backend = _attempts(leaf, "flat", 2, outcomes={"Flip": [OutcomeStatus.MISSED_GRASP]})
+    assert backend.kinds() == ["Flip"]
+    assert leaf.status == Status.FAILURE and leaf.feedback_message.startswith("no grasp point: Flip's rule")
+
+
+def test_a_missed_grasp_in_another_frame_is_free_to_grasp_anew():
+    # The bag moved (the miss pushed it): the rule's point is elsewhere, and sent as it is.
+    states = {"flat": S.flat_bag(size=(120, 60)).labels, "moved": S.flat_bag(centre=(168, 128), size=(120, 60)).labels}
+    leaf = A.FlipAction()
+    backend = ScriptedBackend(states, "flat", outcomes={"Flip": [OutcomeStatus.MISSED_GRASP]})
+    leaf.setup(context=make_context(backend))
+    py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+    backend.state = "moved"
+    py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+    assert backend.kinds() == ["Flip", "Flip"] and leaf.status == Status.SUCCESS

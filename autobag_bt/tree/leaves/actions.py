@@ -3,11 +3,20 @@
 Each leaf picks its grasp points with :mod:`autobag_bt.perception.grasping` from the current
 segmentation, as the Appendix prescribes for AutoBag execution, and builds one typed
 primitive. The ``grasp`` parameter switches to the data-collection sampling rules.
+
+After a missed grasp a leaf does not grasp there again (:class:`~autobag_bt.tree.leaves.base.PrimitiveAction`);
+where its rule gives the same point, :meth:`~autobag_bt.tree.leaves.base.PrimitiveAction.regrasp`
+takes the Appendix's other rule for the primitive, away from the points that missed:
+Compress walks on toward the bag centre, Shake and Fold sample the boundary, Rotate
+samples the bag (its data-collection rule). Flip, Pin-Pull and the insertions have one
+rule only: their leaf fails without sending.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 from py_trees.common import Status
@@ -82,6 +91,11 @@ class RotateAction(PrimitiveAction):
         gamma = grasping.rotation_to_align_minor_axis(self.ctx.metrics(), self.ctx.camera)
         return Rotate(point=grasping.bag_centre(seg), gamma=gamma, lift_height=h)
 
+    def regrasp(self, primitive: Primitive, missed: Sequence[Pixel]) -> Primitive:
+        """The same rotation grasped elsewhere on the bag (the data-collection rule: uniformly on it)."""
+        point = grasping.sample_on_bag(self.ctx.segmentation(), self.ctx.rng, missed, self.regrasp_px())
+        return dataclasses.replace(primitive, point=point)
+
 
 @register_node(NodeKind.ACTION, name="Shake")
 class ShakeAction(PrimitiveAction):
@@ -110,6 +124,11 @@ class ShakeAction(PrimitiveAction):
             lift_height=self.get_input("lift_height"),
         )
 
+    def regrasp(self, primitive: Primitive, missed: Sequence[Pixel]) -> Primitive:
+        """A boundary point instead (the rule without a handle), away from the grasps that missed."""
+        point = grasping.sample_on_boundary(self.ctx.segmentation(), self.ctx.rng, missed, self.regrasp_px())
+        return dataclasses.replace(primitive, point=point)
+
 
 @register_node(NodeKind.ACTION, name="Fold")
 class FoldAction(PrimitiveAction):
@@ -123,6 +142,11 @@ class FoldAction(PrimitiveAction):
     def make_primitive(self) -> Primitive:  # noqa: D102
         point = grasping.sample_on_boundary(self.ctx.segmentation(), self.ctx.rng)
         return Fold(point=point, distance=self.get_input("distance"), lift_height=self.get_input("lift_height"))
+
+    def regrasp(self, primitive: Primitive, missed: Sequence[Pixel]) -> Primitive:
+        """Another boundary point, away from the grasps that missed."""
+        point = grasping.sample_on_boundary(self.ctx.segmentation(), self.ctx.rng, missed, self.regrasp_px())
+        return dataclasses.replace(primitive, point=point)
 
 
 @register_node(NodeKind.ACTION, name="Compress")
@@ -151,6 +175,15 @@ class CompressAction(PrimitiveAction):
             alpha=self.get_input("alpha"),
             lift_height=self.get_input("lift_height"),
         )
+
+    def regrasp(self, primitive: Primitive, missed: Sequence[Pixel]) -> Primitive:
+        """The bottom's walk toward the bag centre goes on past the grasps that missed (``uniform``: another sample)."""
+        seg, px = self.ctx.segmentation(), self.regrasp_px()
+        if self.get_input("grasp") == "bottom":
+            point = grasping.compress_point(seg, avoid=missed, avoid_px=px)
+        else:
+            point = grasping.sample_on_bag(seg, self.ctx.rng, missed, px)
+        return dataclasses.replace(primitive, point=point)
 
 
 @register_node(NodeKind.ACTION, name="Flip")
