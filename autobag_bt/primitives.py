@@ -224,10 +224,9 @@ class Dilate(Primitive):
     """Dilate (x_l, y_l, x_r, y_r, alpha, theta, d): spread both grippers apart along theta by d each.
 
     Each gripper stops at d or when its wrist torque reaches ``torque_limit``. The fingers
-    go in at the rim's height, which only the backend knows (from depth): the two pixels'
-    midpoint names the opening centre, a point in the opening seen there, and their
-    distance on the table plane the fingers' spacing, which the backend keeps in metres
-    where the fingers are (the perspective would shrink a spacing read pixel by pixel).
+    go in at the rim's height, which only the backend knows (from depth), where each pixel
+    is seen; a backend whose arms cannot come that close keeps them apart, symmetrically
+    about their midpoint, by its own limit and a clearance.
     """
 
     kind: ClassVar[str] = "Dilate"

@@ -72,9 +72,9 @@ def opening_axes(b: MujocoBackend) -> tuple[np.ndarray, np.ndarray, float]:
 def opening_pixel(b: MujocoBackend, xy: np.ndarray) -> tuple[float, float]:
     """Pixel at which the camera sees the point over ``xy`` at the rim's height.
 
-    Dilate (its centre) and InsertObjects read their pixels as points in the opening, at
-    the rim's height (:meth:`sim.skills.base.SkillContext.opening_xy`); a table point's
-    pixel would be off by the camera's parallax.
+    Dilate and InsertObjects read their pixels as points in the opening, at the rim's
+    height (:meth:`sim.skills.base.SkillContext.opening_xy`); a table point's pixel would be
+    off by the camera's parallax.
     """
     return film_pixel(b, np.array([xy[0], xy[1], rim_height(b.positions(), b.scene.mesh, xy)]))
 
@@ -135,12 +135,11 @@ def demo_primitive(b: MujocoBackend, kind: str, **fields: object) -> Primitive:
         lo, hi = bag_ends(b)
         return Flip(left=px(lo), right=px(hi), **fields)
     if kind == "Dilate":
-        # The opening's centre as the camera sees it at the rim's height; the fingers' spacing
-        # on the table plane (sim.skills.stage2.dilate_start).
         c, minor, theta = opening_axes(b)
-        seen = np.asarray(b.camera.pixel_to_table(opening_pixel(b, c)))
         off = 0.02
-        return Dilate(left=px(seen - off * minor), right=px(seen + off * minor), theta=theta, **fields)
+        return Dilate(
+            left=opening_pixel(b, c - off * minor), right=opening_pixel(b, c + off * minor), theta=theta, **fields
+        )
     if kind == "PinPull":
         # The left arm pulls the handle with the smaller x; the right arm the other.
         hs = sorted((handle_point(b, 0), handle_point(b, 1)), key=lambda h: h[0])

@@ -426,6 +426,9 @@ def _patches(tris: np.ndarray, verts: np.ndarray) -> np.ndarray:
 class ArmModel(Protocol):
     """Kinematic feasibility of gripper poses; replace it to model a real arm."""
 
+    min_tcp_gap: float
+    """Closest the two TCPs may come (m)."""
+
     def check(self, poses: dict[str, tuple[np.ndarray, np.ndarray]]) -> str | None:
         """``None`` if the grippers can be at these TCP poses together, else why not."""
         ...

@@ -21,6 +21,8 @@ a tier-1 bag's A_CH went 0.24 -> 0.30 at 8 cm, 0.24 -> 0.46 at 3 cm)."""
 DILATE_EASE = 0.01
 """How far (m) Dilate's fingers move back toward the centre before they are withdrawn (at
 most as far as they spread: the two must stay apart)."""
+DILATE_CLEARANCE = 0.005
+"""Least gap (m) kept between the two TCPs beyond the arms' limit when Dilate's fingers go in."""
 
 
 def rotate(ctx: SkillContext, p: Rotate) -> None:
@@ -35,26 +37,30 @@ def rotate(ctx: SkillContext, p: Rotate) -> None:
     place(ctx, arm, g.pos[:2])
 
 
-def dilate_start(ctx: SkillContext, p: Dilate) -> tuple[np.ndarray, np.ndarray]:
-    """Where Dilate's fingers go into the opening: the ``(x, y)`` (m) of the left and right TCP.
+def dilate_start(ctx: SkillContext, p: Dilate) -> tuple[tuple[np.ndarray, float], tuple[np.ndarray, float]]:
+    """Where Dilate's fingers go into the opening: ``((x, y), rim z)`` (m) of the left and right TCP.
 
-    The two pixels name the opening centre (their midpoint, a point in the opening: on its
-    camera ray at the rim's height, :meth:`~sim.skills.base.SkillContext.opening_xy`) and
-    the fingers' spacing (their distance on the table plane, in the core's metres: the
-    paper's offset each way). The spacing is kept as it is at the rim's height rather than
-    read off each pixel's own ray, where the perspective would shrink it by ``1 - z / H``:
-    a 4 cm spacing at a 37 cm rim is 3.0 cm, the arms' smallest TCP gap.
+    Each finger goes where its pixel is seen at the rim's height (on the pixel's camera
+    ray, :meth:`~sim.skills.base.SkillContext.opening_xy`). The perspective narrows the
+    pixels' spacing there by ``1 - z / H``; where that would bring the two TCPs closer than
+    the arms allow plus :data:`DILATE_CLEARANCE`, they are spread apart symmetrically about
+    their midpoint to that gap.
     """
-    mid = ((p.left[0] + p.right[0]) / 2, (p.left[1] + p.right[1]) / 2)
-    centre, _ = ctx.opening_xy(mid)
-    half = (ctx.xy(p.right) - ctx.xy(p.left)) / 2
-    return centre - half, centre + half
+    (lxy, ltop), (rxy, rtop) = ctx.opening_xy(p.left), ctx.opening_xy(p.right)
+    half = (rxy - lxy) / 2
+    floor = (ctx.ctl.arm_model.min_tcp_gap + DILATE_CLEARANCE) / 2
+    n = float(np.linalg.norm(half))
+    if n >= floor:
+        return (lxy, ltop), (rxy, rtop)
+    axis = half / n if n > 1e-9 else np.array(p.directions()[1])
+    centre = (lxy + rxy) / 2
+    lxy, rxy = centre - axis * floor, centre + axis * floor
+    return (lxy, ctx.rim_height(lxy)), (rxy, ctx.rim_height(rxy))
 
 
 def dilate(ctx: SkillContext, p: Dilate) -> None:
     """Lower both closed grippers into the opening, spread them along theta by d or until the torque limit."""
-    lxy, rxy = dilate_start(ctx, p)
-    ltop, rtop = ctx.rim_height(lxy), ctx.rim_height(rxy)
+    (lxy, ltop), (rxy, rtop) = dilate_start(ctx, p)
     dl, dr = (np.array(v) for v in p.directions())
     rot = {a: tool_frame(math.atan2(v[1], v[0]), p.alpha) for a, v in (("left", dl), ("right", dr))}
     # Each finger goes in below the rim it will push: a tilted rim is lower on one side.
