@@ -34,7 +34,7 @@ test: install
 	MUJOCO_GL=egl $(PY) -m pytest -q
 
 lint: install
-	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .
+	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check . && $(VENV)/bin/lint-imports
 
 bench: install
 	$(PY) benchmarks/tick_overhead.py

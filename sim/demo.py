@@ -27,9 +27,10 @@ from autobag_bt.primitives import (
     Shake,
 )
 from sim.backend import MujocoBackend, pixel_of
+from sim.physics.arms import tool_frame
 from sim.physics.geometry import bag_mask
 from sim.physics.scene import project
-from sim.skills.base import rim_height
+from sim.skills.base import MissedGraspError, SkillContext, rim_height
 
 
 def handle_point(b: MujocoBackend, i: int) -> np.ndarray:
@@ -172,9 +173,6 @@ def hold_handles(b: MujocoBackend) -> dict[str, int]:
         sim.skills.base.MissedGraspError: If a gripper closes on nothing.
 
     """
-    from sim.physics.arms import tool_frame
-    from sim.skills.base import SkillContext
-
     ctx = SkillContext(scene=b.scene, ctl=b.ctl, grippers=b.grippers, camera=b.camera)
     b.ctl.begin(None)
     hs = sorted((b.positions()[h] for h in b.scene.mesh.handles), key=lambda p: p[:, 0].mean())
@@ -185,8 +183,6 @@ def hold_handles(b: MujocoBackend) -> dict[str, int]:
         ctx.approach({arm: (target, tool_frame(0.0))})
         g = b.grippers[arm].close()
         if g is None:
-            from sim.skills.base import MissedGraspError
-
             raise MissedGraspError(f"the {arm} gripper found no handle at {np.round(target, 3).tolist()}")
         tied[arm] = len(g.vertices)
     return tied
