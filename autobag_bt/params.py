@@ -11,8 +11,8 @@ Two inconsistencies in the paper are resolved here and recorded in ``docs/parame
   wrist swing of 0.7 pi (126 deg) a side is outside what a YuMi wrist does at 0.4 Hz,
   so the amplitude is 0.7 rad.
 * Dilate appears twice: d = 12 cm / 0.05 N m in the primitive list and d = 10 cm /
-  0.02 N m for execution (Stage 2). AutoBag uses the execution values; the data
-  collection values are kept as :attr:`DilateParams.data_collection_distance` etc.
+  0.02 N m for execution (Stage 2). AutoBag uses the execution values; the others
+  would apply to data collection, whose policy never dilates, so they are not kept.
 """
 
 from __future__ import annotations
@@ -157,8 +157,6 @@ class DilateParams:
         torque_limit: Stop when the wrist torque reaches this (N m).
         offset: Offset (m) of each gripper from the opening centre, to avoid collision
             ("0.02 cm" in the paper, which at YuMi finger sizes can only be 2 cm).
-        data_collection_distance: d used during data collection (12 cm).
-        data_collection_torque_limit: Torque limit during data collection (0.05 N m).
 
     """
 
@@ -167,8 +165,6 @@ class DilateParams:
     distance: float = 0.10
     torque_limit: float = 0.02
     offset: float = 0.02
-    data_collection_distance: float = 0.12
-    data_collection_torque_limit: float = 0.05
 
 
 @dataclass(frozen=True)

@@ -78,7 +78,6 @@ class AirModel:
             3 * vertex_mass if np.ndim(vertex_mass) == 0 else np.asarray(vertex_mass)[mesh.elements].sum(axis=1)
         )
         self.elements = mesh.elements
-        self.body_elements = mesh.elements[mesh.body]
         n, t = mesh.nvert, len(mesh.elements)
         # Scatter matrices: a third of each triangle's force to each of its corners.
         self._scatter = np.zeros((n, t))

@@ -322,19 +322,6 @@ class Gripper:
             self.held_object = None
         self.closed = False
 
-    def tie_forces(self) -> np.ndarray:
-        """``(len(grasp.vertices),)`` pull (N) on each tie of the current grasp."""
-        g = self.grasp
-        if g is None:
-            return np.zeros(0)
-        d = self.scene.data
-        n = d.nefc
-        eqrows = d.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
-        ids = d.efc_id[:n][eqrows]
-        f = d.efc_force[:n][eqrows]
-        sq = np.bincount(ids, weights=f * f, minlength=self.scene.model.neq)
-        return np.sqrt(sq[g.slots])
-
     def tie_vectors(self) -> np.ndarray:
         """``(len(grasp.vertices), 3)`` constraint force of each tie (N, world frame)."""
         g = self.grasp

@@ -84,7 +84,6 @@ class StepStats:
 
     steps: int = 0
     sim_time: float = 0.0
-    wall_time: float = 0.0
     slipped: dict[str, int] = field(default_factory=lambda: {"left": 0, "right": 0})
 
 
@@ -189,7 +188,6 @@ class Controller:
             ahead = self.stats.sim_time - (time.perf_counter() - self._wall0)
             if ahead > 0.002:
                 time.sleep(ahead)
-        self.stats.wall_time = time.perf_counter() - self._wall0
 
     def objects_on_film(self) -> np.ndarray:
         """``(K,)`` bool: objects standing on the bag's film, by the contacts of the last step.

@@ -25,8 +25,6 @@ from sim.physics.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL, BagMes
 
 PERCEPTION_RESOLUTION: tuple[int, int] = (160, 120)
 """(width, height) of the frames the perception sees: 6 mm per pixel over a 0.96 x 0.72 m view."""
-VIDEO_RESOLUTION: tuple[int, int] = (640, 480)
-"""(width, height) for videos and figures (same view)."""
 CAMERA_NAME = "overhead"
 """Name of the overhead camera in the model (the renderer's contract)."""
 CAMERA_HEIGHT = 1.5
