@@ -50,24 +50,38 @@ class MujocoConfig:
         maximum=50.0,
     )
     thickness: float | None = option(
-        None, help="film thickness of the body", unit="m", minimum=0.0, maximum=1e-3, exclusive_minimum=True
+        None,
+        help="film thickness of the body (none: the bag's, 5e-5)",
+        unit="m",
+        minimum=0.0,
+        maximum=1e-3,
+        exclusive_minimum=True,
     )
     handle_thickness: float | None = option(
         None,
-        help="film thickness of the handles (a flex of their own)",
+        help="film thickness of the handles, a flex of their own (none: the body's)",
         unit="m",
         minimum=0.0,
         maximum=1e-3,
         exclusive_minimum=True,
     )
     young: float | None = option(
-        None, help="Young's modulus of the film", unit="Pa", minimum=0.0, maximum=1e11, exclusive_minimum=True
+        None,
+        help="Young's modulus of the film (none: the bag's, 2e8)",
+        unit="Pa",
+        minimum=0.0,
+        maximum=1e11,
+        exclusive_minimum=True,
     )
     bending_yield: float | None = option(
-        None, help="plastic yield strain in bending (0: elastic)", minimum=0.0, maximum=1.0
+        None, help="plastic yield strain in bending, 0 elastic (none: the bag's, 1e-3)", minimum=0.0, maximum=1.0
     )
-    mass_lumping: str | None = option(None, help="how the film's mass is shared by its vertices", choices=MASS_LUMPING)
-    handle_profile: str | None = option(None, help="rest shape of the handle loops", choices=HANDLE_PROFILES)
+    mass_lumping: str | None = option(
+        None, help="how the film's mass is shared by its vertices (none: area)", choices=MASS_LUMPING
+    )
+    handle_profile: str | None = option(
+        None, help="rest shape of the handle loops (none: tent)", choices=HANDLE_PROFILES
+    )
 
     def __post_init__(self) -> None:
         options.check(self)

@@ -149,7 +149,8 @@ def _convert(name: str, value: Any, tp: Any, info: OptionInfo) -> Any:
             raise OptionError(f"{want} ({info.range_text()}), got {value!r}") from None
     if base is str:
         if not isinstance(value, str):
-            raise OptionError(f"{want}, got {type(value).__name__} {value!r}")
+            valid = f" ({info.range_text()})" if info.choices is not None else ""
+            raise OptionError(f"{want}{valid}, got {type(value).__name__} {value!r}")
         return value
     if typing.get_origin(base) is tuple:
         parts: Any = value

@@ -243,7 +243,7 @@ def test_table_friction_is_chosen_by_name_as_the_cli_option_passes_it():
         assert b.physics.friction.params.share_weight
     finally:
         b.close()
-    with pytest.raises(ValueError, match=r"friction must be one of \('own', 'shared'\), got 'coulomb'"):
+    with pytest.raises(ValueError, match=r"option friction: 'coulomb' is not one of 'own', 'shared'"):
         load_backend("mujoco", bag="train1", friction="coulomb")
 
 
@@ -309,7 +309,7 @@ def test_a_primitive_ends_with_the_bag_at_rest(backend):
         (
             "thickness",
             ("thin", "0", "-5e-5", "inf"),
-            "thickness must be a thickness in m > 0",
+            r"> 0 to 0\.001",
             3.5e-5,
             "flex_stiffness",
             0.7,
@@ -318,7 +318,7 @@ def test_a_primitive_ends_with_the_bag_at_rest(backend):
         (
             "young",
             ("stiff", "0", "-2e8", "nan"),
-            "young must be a Young's modulus in Pa > 0",
+            r"> 0 to 1e\+11",
             5e7,
             "flex_bending",
             0.25,
@@ -327,8 +327,9 @@ def test_a_primitive_ends_with_the_bag_at_rest(backend):
 )
 def test_film_options_reach_the_compiled_model(option, bads, refusal, value, compiled, ratio):
     for bad in bads:
-        with pytest.raises(ValueError, match=f"{refusal}, got '{bad}'"):
+        with pytest.raises(ValueError, match=f"^option {option}: .*{refusal}") as refused:
             load_backend("mujoco", bag="train1", **{option: bad})
+        assert bad in str(refused.value) or str(float(bad)) in str(refused.value)
     base = load_backend("mujoco", bag="train1", video_fps="0")
     b = None
     try:
@@ -346,7 +347,7 @@ def test_film_options_reach_the_compiled_model(option, bads, refusal, value, com
 
 def test_bending_yield_is_a_backend_option_that_reaches_the_model():
     for bad in ("soft", "-1e-4"):
-        with pytest.raises(ValueError, match=f"bending_yield must be a strain >= 0, got '{bad}'"):
+        with pytest.raises(ValueError, match=f"^option bending_yield: .*{bad}.*0 to 1"):
             load_backend("mujoco", bag="train1", bending_yield=bad)
     b = load_backend("mujoco", bag="train1", bending_yield="1e-4", video_fps="0")
     try:
@@ -380,7 +381,7 @@ def test_the_film_mass_is_lumped_by_area_unless_the_option_asks_for_uniform():
         assert np.all(vm == vm[0]) and b.physics.friction.vertex_mass == vm[0]
     finally:
         b.close()
-    with pytest.raises(ValueError, match="mass_lumping must be one of"):
+    with pytest.raises(ValueError, match="option mass_lumping: 'even' is not one of 'area', 'uniform'"):
         load_backend("mujoco", bag="train1", mass_lumping="even")
 
 
@@ -392,5 +393,5 @@ def test_the_handle_profile_option_reaches_the_mesh_and_is_checked():
         assert np.abs(h[:, 1]).max() <= b.spec.handle_gap / 2 + 1e-9
     finally:
         b.close()
-    with pytest.raises(ValueError, match=r"handle_profile must be one of \('tent', 'flat'\)"):
+    with pytest.raises(ValueError, match="option handle_profile: 'round' is not one of 'tent', 'flat'"):
         load_backend("mujoco", bag="train1", handle_profile="round")

@@ -82,9 +82,9 @@ def test_both_flexes_render_as_one_bag_with_the_same_labels(scenes):
             SceneRenderer(two.model, two.data, width=160, height=120, flex=("bag", "bag_handle"))
 
 
-def _handle_drop(bag, load_n: float) -> float:
-    """How far (m) the top of a standing bag's handle sinks under ``load_n`` pressing down for 1 s."""
-    b = load_backend("mujoco", bag=bag, video_fps="0")
+def _handle_drop(load_n: float, **film: str) -> float:
+    """How far (m) the top of a standing train1 bag's handle sinks under ``load_n`` pressing down for 1 s."""
+    b = load_backend("mujoco", bag="train1", video_fps="0", **film)
     try:
         b.physics.clear()
         b.ctl.wait(0.5)
@@ -106,14 +106,16 @@ def _handle_drop(bag, load_n: float) -> float:
 
 def test_real_film_handles_give_way_where_body_film_handles_hold():
     # Measured: under 0.02 N the body-film handle sinks 6.7 cm, the 20 um one 21 cm (it folds over).
-    stiff, thin = _handle_drop("train1", 0.02), _handle_drop(THIN, 0.02)
+    stiff, thin = _handle_drop(0.02), _handle_drop(0.02, handle_thickness="2e-5")
     assert thin > 2 * stiff and thin > 0.15
 
 
 def test_handle_thickness_is_a_backend_option_checked_before_building():
-    with pytest.raises(ValueError, match="handle_thickness must be a thickness in m > 0, got 'thin'"):
+    with pytest.raises(
+        ValueError, match=r"option handle_thickness: expected float or none \(> 0 to 0.001\), got 'thin'"
+    ):
         load_backend("mujoco", bag="train1", handle_thickness="thin")
-    with pytest.raises(ValueError, match="handle_thickness must be a thickness in m > 0, got '-1'"):
+    with pytest.raises(ValueError, match=r"option handle_thickness: -1.0 is out of range; valid: > 0 to 0.001 m"):
         load_backend("mujoco", bag="train1", handle_thickness="-1")
     b = load_backend("mujoco", bag="train1", handle_thickness="2e-5", video_fps="0")
     try:
