@@ -51,6 +51,52 @@ class Thresholds:
 
 
 @dataclass(frozen=True)
+class Plausibility:
+    """Physical range of one segmented bag: outside it the perception result is not trusted.
+
+    Not in the paper, which trusts every segmentation. A class map outside these limits
+    cannot show one bag seen from above (an all-rim map, noise, a stray pixel), so
+    :func:`~autobag_bt.perception.metrics.compute_metrics` marks it invalid
+    (``plausible`` and ``valid`` false, ``reason`` saying which limit) and every condition
+    leaf fails on it. Frames with no bag pixel at all are not judged: they show no bag.
+
+    Attributes:
+        min_area_ratio: Smallest S of a bag. Not in the paper; 0.02: compressed
+            simulated bags (tier 3) measure S 0.4 or more, and at 160 x 120 px 0.02 is
+            about 65 px, a blob no bag shrinks to (a single stray pixel is S 0.0003).
+        max_area_ratio: Largest S. Not in the paper; 2.0: a bag on the table covers at
+            most its laid-flat area (S about 1), so twice that leaves room for a
+            calibration that underestimates the flat area by half; a frame full of bag
+            pixels measures 4 to 7.
+        max_hull_area_ratio: Largest A_CH. Not in the paper; 2.0: A_CH is 1 for the
+            widest opening by definition, and simulated trials reach 1.07 (a lifted
+            bag's rim, nearer the camera); twice that leaves room for a hand-opened
+            calibration that fell short of the widest opening.
+        min_rim_on_bag: Smallest fraction of rim pixels that lie in rim regions touching
+            the rest of the bag (an 8-connected region of rim pixels with a bag or handle
+            pixel beside it). Not in the paper; 0.5, "mostly": a rim is the bag's edge and
+            borders its walls or inside, and in simulated frames every rim region does.
+
+    """
+
+    min_area_ratio: float = 0.02
+    max_area_ratio: float = 2.0
+    max_hull_area_ratio: float = 2.0
+    min_rim_on_bag: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.min_area_ratio < self.max_area_ratio:
+            raise ValueError(
+                f"Plausibility: min_area_ratio {self.min_area_ratio} must be at least 0 and below "
+                f"max_area_ratio {self.max_area_ratio}"
+            )
+        if not self.max_hull_area_ratio > 0.0:
+            raise ValueError(f"Plausibility: max_hull_area_ratio {self.max_hull_area_ratio} must be above 0")
+        if not 0.0 <= self.min_rim_on_bag <= 1.0:
+            raise ValueError(f"Plausibility: min_rim_on_bag {self.min_rim_on_bag} must be in [0, 1]")
+
+
+@dataclass(frozen=True)
 class RecenterParams:
     """Recenter: grasp, lift, translate to the workspace centre, place.
 
@@ -232,6 +278,7 @@ class Parameters:
     """All paper parameters, grouped by primitive."""
 
     thresholds: Thresholds = field(default_factory=Thresholds)
+    plausibility: Plausibility = field(default_factory=Plausibility)
     recenter: RecenterParams = field(default_factory=RecenterParams)
     rotate: RotateParams = field(default_factory=RotateParams)
     shake: ShakeParams = field(default_factory=ShakeParams)

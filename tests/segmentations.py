@@ -148,3 +148,40 @@ def bag_with_handles(
     for c in handle_centres:
         draw_disc(labels, c, handle_radius)
     return seg(labels)
+
+
+# --- maps no bag can give (perception failures) -------------------------------------------
+
+
+def all_rim(shape: tuple[int, int] = SHAPE) -> Segmentation:
+    """Every pixel labelled rim."""
+    return seg(np.full(shape, int(SegClass.RIM), np.uint8))
+
+
+def noise(seed: int = 0, shape: tuple[int, int] = SHAPE) -> Segmentation:
+    """Every pixel an independent uniform draw of the four classes."""
+    return seg(np.random.default_rng(seed).integers(0, len(SegClass), shape, dtype=np.uint8))
+
+
+def checkerboard(
+    square: int = 1,
+    light: SegClass = SegClass.RIM,
+    dark: SegClass = SegClass.BACKGROUND,
+    shape: tuple[int, int] = SHAPE,
+) -> Segmentation:
+    """Squares of ``square`` px alternating between two classes."""
+    v, u = np.indices(shape)
+    return seg(np.where(((u // square + v // square) % 2) == 0, int(light), int(dark)).astype(np.uint8))
+
+
+def one_pixel_bag(at: Point = (128, 128), cls: SegClass = SegClass.BAG, shape: tuple[int, int] = SHAPE) -> Segmentation:
+    """A single non-background pixel."""
+    labels = blank(shape)
+    labels[round(at[1]), round(at[0])] = int(cls)
+    return seg(labels)
+
+
+def rim_beside_bag(gap: int = 20, rim_axes: tuple[float, float] = (30, 20)) -> Segmentation:
+    """A flat bag on the left and a rim ring on the table ``gap`` px to its right, touching nothing."""
+    labels = draw_rect(blank(), (70, 128), (80, 60))
+    return seg(draw_rim_ring(labels, (110 + gap + rim_axes[0], 128), rim_axes))

@@ -16,6 +16,12 @@ degenerate input. In short: no bag gives ``S = 0``; a rim whose hull has no area
 one pixel, two pixels, pixels on a line) gives ``A_CH = 0`` and ``E_CH = inf`` ("not
 round", so every ``E_CH < E`` test fails) and ``valid = False``. No field is ever NaN.
 
+A class map that cannot show one bag seen from above (an all-rim map, noise, a
+one-pixel bag, a rim away from the bag) is *implausible*: its measures lie outside the
+physical range of :class:`~autobag_bt.params.Plausibility`, and it gets
+``plausible = False``, ``valid = False`` and a ``reason`` naming each limit it breaks.
+The numbers are still computed, so a log shows what was seen.
+
 All points are image pixels ``(u, v)`` = (column, row); directions are unit vectors in
 that frame (``v`` points down the image).
 """
@@ -29,7 +35,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from autobag_bt.perception.segmentation import Segmentation
+from autobag_bt.params import PAPER, Plausibility
+from autobag_bt.perception.segmentation import SegClass, Segmentation
 from autobag_bt.primitives import Pixel
 from autobag_bt.robot.backend import BagCalibration
 
@@ -44,9 +51,11 @@ class BagMetrics:
     Attributes:
         area_ratio: :math:`S`, bag pixels (bag, rim and handle classes) over
             ``max_area_px``. 0 when no bag is visible; may exceed 1 if the calibration
-            underestimates the flat bag.
+            underestimates the flat bag (beyond ``Plausibility.max_area_ratio`` the
+            frame is implausible).
         hull_area_ratio: :math:`A_{CH}`, area (px^2) of the rim's convex hull over
-            ``max_rim_hull_px``. 0 when the hull has no area.
+            ``max_rim_hull_px``. 0 when the hull has no area; beyond
+            ``Plausibility.max_hull_area_ratio`` the frame is implausible.
         elongation: :math:`E_{CH}`, ratio of the PCA major and minor axes of the filled
             rim hull, :math:`\\sqrt{\\lambda_1 / \\lambda_2}` for the eigenvalues
             :math:`\\lambda_1 \\ge \\lambda_2` of its second-moment matrix; at least 1.
@@ -70,10 +79,16 @@ class BagMetrics:
         major_axis_length: Full major axis length (px) of the ellipse with the hull's
             second moments, :math:`4 \\sqrt{\\lambda_1}`; 0 when the hull has no area.
         minor_axis_length: Same for the minor axis, :math:`4 \\sqrt{\\lambda_2}`.
-        valid: Whether both a bag and a rim hull with area were seen, i.e. whether
-            :attr:`hull_area_ratio`, :attr:`elongation` and the opening geometry
-            describe an opening.
-        reason: Why not :attr:`valid` (``""`` when valid).
+        plausible: Whether the class map can show one bag seen from above: no bag at
+            all, or a bag whose S, A_CH and rim lie within
+            :class:`~autobag_bt.params.Plausibility`. When false the frame is a
+            perception failure: :attr:`area_ratio` is no measure of the bag either (the
+            tree's conditions fail on it).
+        valid: Whether the frame is :attr:`plausible` and both a bag and a rim hull
+            with area were seen, i.e. whether :attr:`hull_area_ratio`,
+            :attr:`elongation` and the opening geometry describe an opening.
+        reason: Why not :attr:`valid` (``""`` when valid); for an implausible frame,
+            ``"implausible segmentation: "`` and every limit it breaks.
 
     """
 
@@ -92,6 +107,7 @@ class BagMetrics:
     minor_axis: Direction | None
     major_axis_length: float
     minor_axis_length: float
+    plausible: bool
     valid: bool
     reason: str
 
@@ -131,12 +147,67 @@ def _canonical(d: np.ndarray) -> Direction:
     return (float(d[0]) + 0.0, float(d[1]) + 0.0)
 
 
-def compute_metrics(seg: Segmentation, calibration: BagCalibration) -> BagMetrics:
-    """Compute S, A_CH and E_CH for one segmentation.
+def rim_on_bag_fraction(seg: Segmentation) -> float:
+    """Fraction of rim pixels in 8-connected rim regions that touch a bag or handle pixel.
+
+    A region "touches" when one of its pixels has a bag- or handle-class pixel among its
+    8 neighbours. A rim seen from above is the bag's edge and borders the bag's walls or
+    inside; rim pixels in no such region are no rim of this bag.
+
+    Args:
+        seg: The frame's segmentation.
+
+    Returns:
+        The fraction in ``[0, 1]``; 1 when there is no rim pixel (nothing to judge).
+
+    """
+    rim = seg.rim
+    n_rim = int(np.count_nonzero(rim))
+    if not n_rim:
+        return 1.0
+    labels = seg.labels
+    body = ((labels == int(SegClass.BAG)) | (labels == int(SegClass.HANDLE))).view(np.uint8)
+    beside = rim & (cv2.dilate(body, np.ones((3, 3), np.uint8)) > 0)
+    if np.count_nonzero(beside) == n_rim:  # every rim pixel borders the bag: no regions to trace
+        return 1.0
+    n, regions = cv2.connectedComponents(rim.view(np.uint8), connectivity=8)
+    touching = np.zeros(n, bool)
+    touching[regions[beside]] = True
+    touching[0] = False
+    return int(np.count_nonzero(touching[regions[rim]])) / n_rim
+
+
+def _implausibility(
+    seg: Segmentation, bag_pixels: int, area_ratio: float, hull_area_ratio: float, limits: Plausibility
+) -> str:
+    """Each physical limit a segmented bag breaks, with the measured value, ``"; "``-joined; ``""`` if none."""
+    if not bag_pixels:  # no bag in view: nothing to judge
+        return ""
+    broken = []
+    if area_ratio < limits.min_area_ratio:
+        broken.append(f"bag too small: {bag_pixels} px, S {area_ratio:.3g} below the minimum {limits.min_area_ratio:g}")
+    if area_ratio > limits.max_area_ratio:
+        broken.append(f"S {area_ratio:.2f} above the maximum {limits.max_area_ratio:g}")
+    if hull_area_ratio > limits.max_hull_area_ratio:
+        broken.append(f"A_CH {hull_area_ratio:.2f} above the maximum {limits.max_hull_area_ratio:g}")
+    on_bag = rim_on_bag_fraction(seg)
+    if on_bag < limits.min_rim_on_bag:
+        broken.append(
+            f"rim off the bag: {on_bag:.0%} of rim px in regions touching bag or handle px "
+            f"(minimum {limits.min_rim_on_bag:.0%})"
+        )
+    return "; ".join(broken)
+
+
+def compute_metrics(
+    seg: Segmentation, calibration: BagCalibration, limits: Plausibility = PAPER.plausibility
+) -> BagMetrics:
+    """Compute S, A_CH and E_CH for one segmentation, and whether it is plausible.
 
     Args:
         seg: The frame's segmentation.
         calibration: The bag's normalisers (flat area, largest hand-opened rim hull).
+        limits: The physical range of a bag's measures; a frame outside it is implausible.
 
     Returns:
         The metrics; see :class:`BagMetrics` for the degenerate-input rules.
@@ -174,7 +245,13 @@ def compute_metrics(seg: Segmentation, calibration: BagCalibration) -> BagMetric
             major_len, minor_len = 4.0 * math.sqrt(lam_major), 4.0 * math.sqrt(lam_minor)
             elongation = math.sqrt(lam_major / lam_minor) if lam_minor > 0.0 else math.inf
 
-    if not bag_pixels:
+    area_ratio = bag_pixels / calibration.max_area_px
+    hull_area_ratio = hull_area / calibration.max_rim_hull_px
+    implausible = _implausibility(seg, bag_pixels, area_ratio, hull_area_ratio, limits)
+
+    if implausible:
+        valid, reason = False, f"implausible segmentation: {implausible}"
+    elif not bag_pixels:
         valid, reason = False, "no bag pixels"
     elif not rim_pixels:
         valid, reason = False, "no rim pixels"
@@ -185,8 +262,8 @@ def compute_metrics(seg: Segmentation, calibration: BagCalibration) -> BagMetric
         valid, reason = True, ""
 
     return BagMetrics(
-        area_ratio=bag_pixels / calibration.max_area_px,
-        hull_area_ratio=hull_area / calibration.max_rim_hull_px,
+        area_ratio=area_ratio,
+        hull_area_ratio=hull_area_ratio,
         elongation=elongation,
         bag_pixels=bag_pixels,
         rim_pixels=rim_pixels,
@@ -200,6 +277,7 @@ def compute_metrics(seg: Segmentation, calibration: BagCalibration) -> BagMetric
         minor_axis=minor,
         major_axis_length=major_len,
         minor_axis_length=minor_len,
+        plausible=not implausible,
         valid=valid,
         reason=reason,
     )

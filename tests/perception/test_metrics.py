@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from autobag_bt.params import PAPER
-from autobag_bt.perception.metrics import BagMetrics, compute_metrics
+from autobag_bt.params import PAPER, Plausibility
+from autobag_bt.perception.metrics import BagMetrics, compute_metrics, rim_on_bag_fraction
 from autobag_bt.perception.segmentation import SegClass
 from tests import segmentations as S  # noqa: N812
 
@@ -230,3 +230,93 @@ def test_guard_rejects_nan():
         BagMetrics(**{**fields, "elongation": float("nan")})
     with pytest.raises(ValueError, match="opening_centre"):
         BagMetrics(**{**fields, "opening_centre": (float("nan"), 1.0)})
+
+
+# --- plausibility: maps no bag can give ---------------------------------------------------
+
+GARBAGE = {
+    "all_rim": (S.all_rim, ["S 6.55 above the maximum 2", "A_CH 13.01 above the maximum 2", "rim off the bag"]),
+    "noise": (S.noise, ["S 4.90 above", "A_CH 13.00 above"]),
+    "checkerboard": (S.checkerboard, ["S 3.28 above", "A_CH 13.00 above", "rim off the bag"]),
+    "one_pixel_bag": (S.one_pixel_bag, ["bag too small: 1 px"]),
+    "rim_beside_bag": (S.rim_beside_bag, ["rim off the bag: 0% of rim px"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(GARBAGE))
+def test_impossible_maps_are_invalid_with_the_broken_limits_as_reason(name):
+    make, why = GARBAGE[name]
+    m = metrics(make())
+    assert not m.plausible and not m.valid
+    assert m.reason.startswith("implausible segmentation: ")
+    for part in why:
+        assert part in m.reason
+
+
+def test_an_implausible_map_still_reports_what_was_measured():
+    m = metrics(S.all_rim())
+    assert m.area_ratio == pytest.approx(256 * 256 / CAL.max_area_px)  # 6.55
+    assert m.hull_area_ratio == pytest.approx(255 * 255 / CAL.max_rim_hull_px)  # 13.0
+    assert m.opening_centre == pytest.approx((127.5, 127.5))
+
+
+def test_a_rim_off_the_bag_is_caught_with_s_and_a_ch_in_range():
+    m = metrics(S.rim_beside_bag())
+    lim = PAPER.plausibility
+    assert lim.min_area_ratio < m.area_ratio < lim.max_area_ratio and m.hull_area_ratio < lim.max_hull_area_ratio
+    assert m.hull_area_ratio > PAPER.thresholds.A2 and m.elongation < PAPER.thresholds.E2  # would read "ready"
+    assert not m.plausible and "rim off the bag" in m.reason
+
+
+@pytest.mark.parametrize("name", sorted(set(SCENES) - {"blank"}))
+def test_drawn_bags_are_plausible(name):
+    assert metrics(SCENES[name]()).plausible
+
+
+def test_no_bag_in_view_is_plausible_but_not_valid():
+    m = metrics(S.seg(S.blank()))
+    assert m.plausible and not m.valid and m.reason == "no bag pixels"
+
+
+def test_rim_on_bag_fraction():
+    assert rim_on_bag_fraction(S.open_bag(thickness=5)) == 1.0
+    assert rim_on_bag_fraction(S.flat_bag()) == 1.0  # no rim: nothing to judge
+    assert rim_on_bag_fraction(S.rim_beside_bag()) == 0.0
+    # a lying bag's rim band (the rim at the bag's end) touches the bag along one side
+    assert rim_on_bag_fraction(S.lying_bag()) == 1.0
+    # the same ring on the bag and off it: half the rim pixels are on
+    labels = S.draw_rect(S.blank(), (64, 128), (100, 100))
+    S.draw_rim_ring(labels, (64, 128), (30, 20))
+    S.draw_rim_ring(labels, (192, 128), (30, 20))
+    assert rim_on_bag_fraction(S.seg(labels)) == pytest.approx(0.5)
+
+
+def test_a_bag_at_the_smallest_area_is_plausible():
+    lim = PAPER.plausibility
+    n = math.ceil(lim.min_area_ratio * CAL.max_area_px)
+    labels = S.blank()
+    labels.ravel()[:n] = SegClass.BAG
+    assert metrics(S.seg(labels)).plausible
+    labels.ravel()[n - 1] = SegClass.BACKGROUND
+    assert not metrics(S.seg(labels)).plausible
+
+
+def test_limits_are_parameters():
+    loose = Plausibility(max_area_ratio=10.0, max_hull_area_ratio=20.0, min_rim_on_bag=0.0)
+    m = compute_metrics(S.all_rim(), CAL, loose)
+    assert m.plausible and m.valid and m.reason == ""
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"min_area_ratio": -0.1},
+        {"min_area_ratio": 3.0},
+        {"max_area_ratio": float("nan")},
+        {"max_hull_area_ratio": 0.0},
+        {"min_rim_on_bag": 1.5},
+    ],
+)
+def test_inconsistent_limits_are_refused(bad):
+    with pytest.raises(ValueError, match="Plausibility: "):
+        Plausibility(**bad)
