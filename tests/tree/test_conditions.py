@@ -1,10 +1,14 @@
 """Each condition leaf alone, ticked once with py_trees' test helpers over a scripted frame."""
 
+from pathlib import Path
+
+import py_trees
 import pytest
 from py_trees.common import Status
 
 from autobag_bt.params import PAPER
 from autobag_bt.tree.leaves.conditions import BagAreaBelow, BagOffCentre, HandlesVisible, OpeningReady, UpwardOpening
+from autobag_bt.tree.loader import load_tree
 from tests import segmentations as S
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
@@ -89,3 +93,77 @@ def test_tick_without_context_says_how_to_fix():
 
     with pytest.raises(ContextError, match="tree.setup\\(context=ctx\\)"):
         UpwardOpening().setup()
+
+
+# --- implausible frames --------------------------------------------------------------------
+
+GARBAGE = {
+    "all_rim": S.all_rim,
+    "noise": S.noise,
+    "checkerboard": S.checkerboard,
+    "one_pixel_bag": S.one_pixel_bag,
+    "rim_beside_bag": S.rim_beside_bag,
+}
+CONDITIONS = [BagAreaBelow, UpwardOpening, OpeningReady, HandlesVisible, BagOffCentre]
+
+
+@pytest.mark.parametrize("condition", CONDITIONS, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("name", sorted(GARBAGE))
+def test_every_condition_fails_on_an_implausible_frame_and_says_why(name, condition):
+    leaf = tick(condition(), name, {name: GARBAGE[name]().labels})
+    assert leaf.status == Status.FAILURE
+    assert leaf.feedback_message.startswith("perception invalid: implausible segmentation: ")
+
+
+def test_a_one_pixel_bag_is_not_a_small_bag():
+    leaf = tick(BagAreaBelow(), "dot", {"dot": S.one_pixel_bag().labels})
+    assert leaf.status == Status.FAILURE
+    assert "bag too small: 1 px" in leaf.feedback_message
+
+
+def test_an_all_rim_frame_is_no_opening():
+    for condition in (UpwardOpening, OpeningReady):
+        leaf = tick(condition(), "rim", {"rim": S.all_rim().labels})
+        assert leaf.status == Status.FAILURE
+        assert "S 6.55 above the maximum 2" in leaf.feedback_message
+        assert "A_CH 13.01 above the maximum 2" in leaf.feedback_message
+
+
+def test_an_opening_check_on_a_frame_without_rim_says_so():
+    leaf = tick(UpwardOpening(), "flat")
+    assert leaf.status == Status.FAILURE and leaf.feedback_message.endswith(": no rim pixels")
+
+
+def test_no_bag_in_view_is_still_judged():
+    # no bag pixel is a fact about the scene, not a perception failure
+    states = {"empty": S.blank()}
+    assert tick(BagOffCentre(), "empty", states).feedback_message == "no bag in view"
+    assert tick(BagAreaBelow(), "empty", states).status == Status.SUCCESS
+
+
+TREE = Path(__file__).resolve().parents[2] / "trees" / "autobag.yaml"
+
+
+def run_tree(labels, max_ticks=2000):
+    backend = ScriptedBackend({"garbage": labels}, "garbage")  # every frame the same garbage
+    ctx = make_context(backend)
+    tree = py_trees.trees.BehaviourTree(load_tree(str(TREE)))
+    tree.setup(context=ctx)
+    for _ in range(max_ticks):
+        tree.tick()
+        if tree.root.status in (Status.SUCCESS, Status.FAILURE):
+            break
+    ctx.executor.close()
+    return tree, backend, ctx
+
+
+@pytest.mark.parametrize("name", sorted(GARBAGE))
+def test_the_tree_does_not_open_insert_and_lift_on_garbage(name):
+    tree, backend, ctx = run_tree(GARBAGE[name]().labels)
+    assert tree.root.status in (Status.SUCCESS, Status.FAILURE)
+    assert "InsertObjects" not in backend.kinds()
+    assert ctx.flags.gave_up is not None  # whatever was lifted, the run is no success
+    nodes = {n.name: n for n in tree.root.iterate()}
+    assert nodes["Initial opening?"].feedback_message.startswith("perception invalid: ")
+    # Stage 1 never took garbage for a small bag (a one-pixel bag drew 15 Shakes to expand)
+    assert not [r for r in ctx.executor.records if r.node == "Shake to expand"]

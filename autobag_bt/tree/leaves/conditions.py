@@ -1,4 +1,10 @@
-"""Condition leaves of the AutoBag flowchart (Method, AutoBag Algorithm; Fig. 4)."""
+"""Condition leaves of the AutoBag flowchart (Method, AutoBag Algorithm; Fig. 4).
+
+Every check of the current frame fails on an implausible segmentation (one that cannot
+show a bag, :attr:`~autobag_bt.perception.metrics.BagMetrics.plausible`), whatever it
+asks, and its ``feedback_message`` gives the reason: a garbage frame is neither "small"
+nor "open".
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,7 @@ from typing import ClassVar
 
 from autobag_bt.params import PAPER
 from autobag_bt.perception.grasping import bag_offset, visible_handles
+from autobag_bt.perception.metrics import BagMetrics
 from autobag_bt.tree.leaves.base import Condition
 from autobag_bt.tree.nodes import NodeKind, ParamInfo, register_node
 
@@ -14,30 +21,46 @@ _T = PAPER.thresholds
 _RATIO = {"minimum": 0.0, "maximum": 10.0}
 
 
+class _FrameCondition(Condition):
+    """A check of the current frame that fails, saying why, when the frame is implausible."""
+
+    def check(self) -> tuple[bool, str]:
+        """Fail with the reason on an implausible frame, else :meth:`judge` its metrics."""
+        m = self.ctx.metrics()
+        if not m.plausible:
+            return False, f"perception invalid: {m.reason}"
+        return self.judge(m)
+
+    def judge(self, m: BagMetrics) -> tuple[bool, str]:
+        """Evaluate the condition on a plausible frame whose metrics are ``m``."""
+        raise NotImplementedError
+
+
 @register_node(NodeKind.CONDITION)
-class BagAreaBelow(Condition):
+class BagAreaBelow(_FrameCondition):
     """Bag area ratio S below a threshold (Stage 1: shake to expand when S < S1).
 
-    S is the bag's pixel area divided by its area laid flat.
+    S is the bag's pixel area divided by its area laid flat. Fails on an implausible frame:
+    a garbage segmentation does not say the bag is small.
     """
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
         "threshold": ParamInfo(float, default_value=_T.S1, description="S^(1).", **_RATIO),
     }
 
-    def check(self) -> tuple[bool, str]:  # noqa: D102
-        s, t = self.ctx.metrics().area_ratio, self.get_input("threshold")
+    def judge(self, m: BagMetrics) -> tuple[bool, str]:  # noqa: D102
+        s, t = m.area_ratio, self.get_input("threshold")
         return s < t, f"S={s:.3f} {'<' if s < t else '>='} {t:.3f}"
 
 
-class _OpeningCheck(Condition):
-    """A_CH >= min_hull_area and E_CH <= max_elongation."""
+class _OpeningCheck(_FrameCondition):
+    """A_CH >= min_hull_area and E_CH <= max_elongation (no opening seen: A_CH 0, E_CH inf, fails)."""
 
-    def check(self) -> tuple[bool, str]:  # noqa: D102
-        m = self.ctx.metrics()
+    def judge(self, m: BagMetrics) -> tuple[bool, str]:  # noqa: D102
         a_min, e_max = self.get_input("min_hull_area"), self.get_input("max_elongation")
-        holds = m.hull_area_ratio >= a_min and m.elongation <= e_max
-        return holds, f"A_CH={m.hull_area_ratio:.3f} (>= {a_min}), E_CH={m.elongation:.2f} (<= {e_max})"
+        holds = m.valid and m.hull_area_ratio >= a_min and m.elongation <= e_max
+        why = f"A_CH={m.hull_area_ratio:.3f} (>= {a_min}), E_CH={m.elongation:.2f} (<= {e_max})"
+        return holds, why if m.valid else f"{why}: {m.reason}"
 
 
 @register_node(NodeKind.CONDITION)
@@ -61,7 +84,7 @@ class OpeningReady(_OpeningCheck):
 
 
 @register_node(NodeKind.CONDITION)
-class HandlesVisible(Condition):
+class HandlesVisible(_FrameCondition):
     """At least one handle is visible: a connected handle region of at least ``min_pixels``.
 
     The same rule as the grasp selection of Shake and Pin-Pull, so "visible" means "graspable".
@@ -71,22 +94,20 @@ class HandlesVisible(Condition):
         "min_pixels": ParamInfo(int, default_value=_T.handle_min_pixels, minimum=1, unit="px"),
     }
 
-    def check(self) -> tuple[bool, str]:  # noqa: D102
-
+    def judge(self, m: BagMetrics) -> tuple[bool, str]:  # noqa: D102
         handles = visible_handles(self.ctx.segmentation(), self.get_input("min_pixels"))
         return bool(handles), f"{len(handles)} handle(s) of >= {self.get_input('min_pixels')} px"
 
 
 @register_node(NodeKind.CONDITION)
-class BagOffCentre(Condition):
+class BagOffCentre(_FrameCondition):
     """The bag's centroid is farther than ``max_offset`` from the workspace centre (or no bag is seen)."""
 
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
         "max_offset": ParamInfo(float, default_value=_T.off_centre, minimum=0.0, maximum=1.0, unit="m"),
     }
 
-    def check(self) -> tuple[bool, str]:  # noqa: D102
-
+    def judge(self, m: BagMetrics) -> tuple[bool, str]:  # noqa: D102
         off = bag_offset(self.ctx.segmentation(), self.ctx.camera)
         limit = self.get_input("max_offset")
         if off is None:
