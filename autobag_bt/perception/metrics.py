@@ -170,6 +170,8 @@ def rim_on_bag_fraction(seg: Segmentation) -> float:
     beside = rim & (cv2.dilate(body, np.ones((3, 3), np.uint8)) > 0)
     if np.count_nonzero(beside) == n_rim:  # every rim pixel borders the bag: no regions to trace
         return 1.0
+    u, v, w, h = cv2.boundingRect(rim.view(np.uint8))  # trace regions in the rim's box only
+    rim, beside = rim[v : v + h, u : u + w], beside[v : v + h, u : u + w]
     n, regions = cv2.connectedComponents(rim.view(np.uint8), connectivity=8)
     touching = np.zeros(n, bool)
     touching[regions[beside]] = True
