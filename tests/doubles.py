@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from autobag_bt.params import PAPER, Parameters
 from autobag_bt.perception.oracle import OraclePerception
 from autobag_bt.perception.segmentation import Segmentation
 from autobag_bt.perception.service import PerceptionService
@@ -155,12 +156,15 @@ class TruthBackend(ScriptedBackend):
         return True
 
 
-def make_context(backend: ScriptedBackend, *, threaded: bool = False, seed: int = 0) -> Context:
+def make_context(
+    backend: ScriptedBackend, *, threaded: bool = False, seed: int = 0, params: Parameters = PAPER
+) -> Context:
     """A context over the scripted backend with the oracle perception."""
     return Context(
         backend=backend,
         perception=PerceptionService(OraclePerception()),
         executor=PrimitiveExecutor(backend, threaded=threaded),
+        params=params,
         rng=np.random.default_rng(seed),
     )
 

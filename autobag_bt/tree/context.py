@@ -131,7 +131,7 @@ class Context:
         seg = self.segmentation()
         if self._metrics is None or self._metrics[0] != seg.index:
             assert self.calibration is not None
-            self._metrics = (seg.index, compute_metrics(seg, self.calibration))
+            self._metrics = (seg.index, compute_metrics(seg, self.calibration, self.params.plausibility))
         return self._metrics[1]
 
     def holding(self) -> frozenset[Arm]:

@@ -6,7 +6,7 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from autobag_bt.params import PAPER
+from autobag_bt.params import PAPER, Plausibility
 from autobag_bt.tree.leaves.conditions import BagAreaBelow, BagOffCentre, HandlesVisible, OpeningReady, UpwardOpening
 from autobag_bt.tree.loader import load_tree
 from tests import segmentations as S
@@ -167,3 +167,13 @@ def test_the_tree_does_not_open_insert_and_lift_on_garbage(name):
     assert nodes["Initial opening?"].feedback_message.startswith("perception invalid: ")
     # Stage 1 never took garbage for a small bag (a one-pixel bag drew 15 Shakes to expand)
     assert not [r for r in ctx.executor.records if r.node == "Shake to expand"]
+
+
+def test_the_context_judges_plausibility_by_its_own_parameters():
+    backend = ScriptedBackend(bag_states(), "crumpled")
+    strict = PAPER.replace("plausibility", max_area_ratio=0.1)
+    assert isinstance(strict.plausibility, Plausibility)
+    assert make_context(backend).metrics().plausible
+    ctx = make_context(backend, params=strict)
+    m = ctx.metrics()
+    assert not m.plausible and "above the maximum 0.1" in m.reason
