@@ -23,12 +23,13 @@ import py_trees
 
 from autobag_bt.tree.loader.build import build_node
 from autobag_bt.tree.loader.errors import TreeError, TreeFileError
-from autobag_bt.tree.loader.files import FORMAT_VERSION
+from autobag_bt.tree.loader.files import FORMAT_VERSION, MAX_DEPTH
 from autobag_bt.tree.loader.validate import NodeSpec, check_file_set
 from autobag_bt.tree.loader.xml import load_xml_tree
 
 __all__ = [
     "FORMAT_VERSION",
+    "MAX_DEPTH",
     "NodeSpec",
     "TreeError",
     "TreeFileError",

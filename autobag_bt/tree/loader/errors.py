@@ -11,7 +11,7 @@ diagnostic that editors can jump to::
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 
@@ -71,3 +71,18 @@ def did_you_mean(word: str, candidates: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the closest candidate, or ``""``."""
     close = difflib.get_close_matches(word, list(candidates), n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def chain(items: Sequence[str], *, keep: int = 3) -> str:
+    """Return ``items`` joined by ``" -> "``, the middle of a long chain elided.
+
+    Args:
+        items: The chain, outermost first.
+        keep: Items kept at each end of a chain longer than ``2 * keep + 1``.
+
+    """
+    items = list(items)
+    if len(items) <= 2 * keep + 1:
+        return " -> ".join(items)
+    hidden = len(items) - 2 * keep
+    return " -> ".join([*items[:keep], f"... ({hidden} more)", *items[-keep:]])

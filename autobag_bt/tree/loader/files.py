@@ -14,7 +14,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
-from autobag_bt.tree.loader.errors import TreeError, did_you_mean
+from autobag_bt.tree.loader.errors import TreeError, chain, did_you_mean
 from autobag_bt.tree.loader.source import EMPTY, INVALID, Mark, YList, YMap, read_yaml
 
 FORMAT_VERSION = 1
@@ -24,6 +24,12 @@ TOP_LEVEL_KEYS = ("version", "include", "parameters", "subtrees", "tree")
 
 NAME_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 """Parameter and subtree names: letters, digits and ``_``, not starting with a digit."""
+
+MAX_DEPTH = 100
+"""How deep a tree may nest: files in an include chain, subtree uses inside subtree uses,
+and node levels after subtree expansion, each at most this many. Real trees nest about ten
+deep; the limit keeps every tool that walks a tree (the checker, py_trees' ticking and
+drawing) well inside Python's recursion limit."""
 
 
 @dataclass
@@ -93,6 +99,7 @@ class _Reader:
     def __init__(self) -> None:
         self.errors: list[TreeError] = []
         self.files: dict[str, TreeFile] = {}
+        self.too_deep = False  # an include chain was cut at MAX_DEPTH files
 
     def read(self, shown: str, stack: list[TreeFile]) -> TreeFile:
         real = os.path.realpath(shown)
@@ -100,7 +107,7 @@ class _Reader:
         self.files[real] = tree_file
         data, errors = read_yaml(real, shown)
         self.errors.extend(errors)
-        if data is None:
+        if data is None or data is INVALID:  # unreadable, or a tagged document (reported)
             return tree_file
         if not isinstance(data, YMap):
             got = "an empty file" if data is EMPTY else f"a {type(data).__name__}"
@@ -148,7 +155,7 @@ class _Reader:
 
     def _includes(self, data: YMap, tree_file: TreeFile, stack: list[TreeFile]) -> None:
         entries = data["include"]
-        if entries is None:
+        if entries is None or entries is INVALID:
             return
         if isinstance(entries, str):
             entries_list: list[tuple[Any, Mark]] = [(entries, data.value_marks["include"])]
@@ -166,13 +173,21 @@ class _Reader:
                 continue
             shown = os.path.normpath(os.path.join(base, entry))
             real = os.path.realpath(shown)
+            if os.path.isdir(real):
+                self.errors.append(mark.error("include", f"included path '{entry}' is a directory, not a tree file"))
+                continue
             if not os.path.isfile(real):
                 self.errors.append(mark.error("include", f"included file '{entry}' not found (looked for {shown})"))
                 continue
             on_stack = [f.real for f in stack]
             if real in on_stack:
-                chain = [f.shown for f in stack[on_stack.index(real) :]] + [shown]
-                self.errors.append(mark.error("include", f"include cycle: {' -> '.join(chain)}"))
+                cycle = [f.shown for f in stack[on_stack.index(real) :]] + [shown]
+                self.errors.append(mark.error("include", f"include cycle: {' -> '.join(cycle)}"))
+                continue
+            if real not in self.files and len(stack) >= MAX_DEPTH:
+                files = chain([f.shown for f in stack] + [shown])
+                self.errors.append(mark.error("include", f"includes nest more than {MAX_DEPTH} files deep: {files}"))
+                self.too_deep = True
                 continue
             included = self.files.get(real) or self.read(shown, stack)
             if included not in tree_file.includes:
@@ -180,7 +195,7 @@ class _Reader:
 
     def _parameters(self, data: YMap) -> dict[str, Definition]:
         block = data["parameters"]
-        if block is None:
+        if block is None or block is INVALID:
             return {}
         if not isinstance(block, YMap):
             self.errors.append(
@@ -197,7 +212,9 @@ class _Reader:
                     )
                 )
                 continue
-            if isinstance(value, YMap) or (isinstance(value, YList) and not all(map(_is_scalar, value))):
+            if isinstance(value, YList) and INVALID in value:  # a tagged item (reported)
+                value = INVALID
+            elif isinstance(value, YMap) or (isinstance(value, YList) and not all(map(_is_scalar, value))):
                 self.errors.append(
                     value_mark.error(name, f"parameter '{name}' must be a plain value or a list of plain values")
                 )
@@ -218,7 +235,7 @@ class _Reader:
 
     def _subtrees(self, data: YMap) -> dict[str, Definition]:
         block = data["subtrees"]
-        if block is None:
+        if block is None or block is INVALID:
             return {}
         if not isinstance(block, YMap):
             self.errors.append(data.value_marks["subtrees"].error("subtrees", "'subtrees' is a mapping of NAME: node"))
@@ -265,24 +282,46 @@ def _merge_scope(tree_file: TreeFile, memo: dict[str, Scope], errors: list[TreeE
     return scope
 
 
-def read_file_set(path: str) -> tuple[TreeFile, list[TreeFile], Scope, list[TreeError]]:
+@dataclass
+class FileSet:
+    """A root tree file and everything it includes, read.
+
+    Attributes:
+        root: The root file.
+        files: Every file read, root first.
+        scope: The root's scope.
+        errors: The problems found in the file structure (syntax, top level, includes,
+            parameter and subtree blocks).
+        complete: ``False`` when the root file could not be found or an include chain was
+            cut at :data:`MAX_DEPTH` files: the names the files beyond would define are
+            unknown, so checking nodes against the scope would report them as undefined.
+
+    """
+
+    root: TreeFile
+    files: list[TreeFile]
+    scope: Scope
+    errors: list[TreeError]
+    complete: bool = True
+
+
+def read_file_set(path: str) -> FileSet:
     """Read a root tree file and everything it includes.
 
     Args:
         path: The root file.
 
     Returns:
-        ``(root, files, scope, errors)``: the root file, every file read (root first),
-        the root's scope, and the problems found in the file structure (syntax, top
-        level, includes, parameter and subtree blocks).
+        The files, the root's scope and the problems found in the file structure.
 
     """
     reader = _Reader()
     shown = os.fspath(path)
     if not os.path.isfile(shown):
         root = TreeFile(shown=shown, real=os.path.realpath(shown))
-        return root, [root], Scope(), [TreeError(shown, 0, 0, "", "tree file not found")]
+        what = "is a directory, not a tree file" if os.path.isdir(shown) else "tree file not found"
+        return FileSet(root, [root], Scope(), [TreeError(shown, 0, 0, "", what)], complete=False)
     root = reader.read(shown, [])
     errors = reader.errors
     scope = _merge_scope(root, {}, errors)
-    return root, list(reader.files.values()), scope, errors
+    return FileSet(root, list(reader.files.values()), scope, errors, complete=not reader.too_deep)

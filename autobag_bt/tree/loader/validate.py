@@ -15,8 +15,8 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from autobag_bt.tree.loader.errors import TreeError, did_you_mean
-from autobag_bt.tree.loader.files import Definition, Scope, TreeFile, read_file_set
+from autobag_bt.tree.loader.errors import TreeError, chain, did_you_mean
+from autobag_bt.tree.loader.files import MAX_DEPTH, Definition, Scope, TreeFile, read_file_set
 from autobag_bt.tree.loader.source import EMPTY, INVALID, Mark, YList, YMap
 from autobag_bt.tree.loader.values import check_value, looks_like_reference, reference_key, type_name
 from autobag_bt.tree.nodes import NodeType, UnknownNodeTypeError, get_node_type
@@ -101,14 +101,18 @@ class _Checker:
         self.overrides = overrides
         self.errors = errors
         self.templates: dict[int, NodeSpec | _Reference | None] = {}
+        self.too_deep = False  # the expanded tree passed MAX_DEPTH (reported once)
 
     def error(self, mark: Mark, key: str, message: str) -> None:
         self.errors.append(mark.error(key, message))
 
     # -- nodes -------------------------------------------------------------------------
 
-    def node(self, value: Any, mark: Mark, key: str) -> NodeSpec | _Reference | None:
+    def node(self, value: Any, mark: Mark, key: str, depth: int = 1) -> NodeSpec | _Reference | None:
         if value is INVALID:
+            return None
+        if depth > MAX_DEPTH:
+            self.error(mark, key, f"nodes nest more than {MAX_DEPTH} levels deep in this file")
             return None
         if not isinstance(value, YMap):
             self.error(mark, key, f"a node is a mapping with 'type:' (or 'subtree:'), got {_describe(value)}")
@@ -117,13 +121,14 @@ class _Checker:
             return self.reference(value)
         if "type" not in value:
             self.error(value.mark, "type", "node has no 'type:' (or 'subtree:' for a subtree reference)")
-            self.children(value, None, "node")
+            self.children(value, None, "node", depth)
             return None
         type_name_ = value["type"]
         type_mark = value.value_marks["type"]
         if not isinstance(type_name_, str):
-            self.error(type_mark, "type", f"'type' is a node type name, got {_describe(type_name_)}")
-            self.children(value, None, "node")
+            if type_name_ is not INVALID:
+                self.error(type_mark, "type", f"'type' is a node type name, got {_describe(type_name_)}")
+            self.children(value, None, "node", depth)
             return None
         node_type: NodeType | None
         try:
@@ -137,7 +142,7 @@ class _Checker:
         references: dict[str, str] = {}
         if node_type is not None:
             params, references = self.params(value, node_type, label)
-        children = self.children(value, node_type, label)
+        children = self.children(value, node_type, label, depth)
         type_key_mark = value.key_marks["type"]
         name_mark = value.value_marks.get("name", type_key_mark) if name != type_name_ else type_key_mark
         return NodeSpec(type_name_, node_type, name, params, references, children, type_key_mark, name_mark)
@@ -147,6 +152,8 @@ class _Checker:
             return default
         name = value["name"]
         mark = value.value_marks["name"]
+        if name is INVALID:
+            return default
         if not isinstance(name, str) or not name.strip():
             self.error(mark, "name", f"'name' is a non-empty string, got {_describe(name)}")
             return default
@@ -172,7 +179,8 @@ class _Checker:
                     "a reference takes only 'subtree:' and 'name:'",
                 )
         if not isinstance(subtree, str):
-            self.error(mark, "subtree", f"'subtree' is a subtree name, got {_describe(subtree)}")
+            if subtree is not INVALID:
+                self.error(mark, "subtree", f"'subtree' is a subtree name, got {_describe(subtree)}")
             return None
         if subtree not in self.scope.subtrees:
             known = ", ".join(self.scope.subtrees) or "none"
@@ -191,7 +199,7 @@ class _Checker:
             self.error(mark, key, f"{label}: parameter '{key}' is a plain value or a list, not a mapping")
             return _MISSING, ""
         if isinstance(raw, YList):
-            return list(raw), ""
+            return (_MISSING, "") if INVALID in raw else (list(raw), "")
         if not (isinstance(raw, str) and raw.startswith("$")):
             return raw, ""
         if raw.startswith("$$"):
@@ -270,7 +278,7 @@ class _Checker:
                 )
         return params, references
 
-    def children(self, value: YMap, node_type: NodeType | None, label: str) -> list[Any]:
+    def children(self, value: YMap, node_type: NodeType | None, label: str, depth: int) -> list[Any]:
         raw: list[tuple[Any, Mark, str]] = []
         for key in ("child", "children"):
             if key not in value:
@@ -278,10 +286,10 @@ class _Checker:
             items = value[key]
             if isinstance(items, YList):
                 raw.extend((item, mark, key) for item, mark in zip(items, items.item_marks, strict=True))
-            elif items is not None:
+            elif items is not None and items is not INVALID:
                 raw.append((items, value.value_marks[key], key))
-        specs = [spec for spec in (self.node(item, mark, key) for item, mark, key in raw) if spec is not None]
-        if node_type is not None:
+        specs = [spec for item, mark, key in raw if (spec := self.node(item, mark, key, depth + 1)) is not None]
+        if node_type is not None and INVALID not in (value.get("child"), value.get("children")):
             self.child_count(value, node_type, label)
         return specs
 
@@ -355,24 +363,44 @@ class _Checker:
                 for child in template.children:
                     yield from references(child)
 
-        def visit(name: str) -> None:
-            state[name] = 1
-            stack.append(name)
-            for ref in references(self.templates.get(id(self.scope.subtrees[name]))):
-                if state.get(ref.subtree) == 1:
-                    chain = stack[stack.index(ref.subtree) :] + [ref.subtree]
-                    self.error(ref.mark, "subtree", f"subtree cycle: {' -> '.join(chain)}")
+        def refs_of(name: str) -> Iterator[_Reference]:
+            return references(self.templates.get(id(self.scope.subtrees[name])))
+
+        # Depth first without recursion: a chain of subtree uses may be as long as the
+        # file set defines subtrees.
+        for start in self.scope.subtrees:
+            if start in state:
+                continue
+            state[start] = 1
+            stack.append(start)
+            pending = [refs_of(start)]
+            while pending:
+                ref = next(pending[-1], None)
+                if ref is None:
+                    pending.pop()
+                    state[stack.pop()] = 2
+                elif state.get(ref.subtree) == 1:
+                    cycle = stack[stack.index(ref.subtree) :] + [ref.subtree]
+                    self.error(ref.mark, "subtree", f"subtree cycle: {' -> '.join(cycle)}")
                 elif ref.subtree not in state and ref.subtree in self.scope.subtrees:
-                    visit(ref.subtree)
-            stack.pop()
-            state[name] = 2
+                    state[ref.subtree] = 1
+                    stack.append(ref.subtree)
+                    pending.append(refs_of(ref.subtree))
 
-        for name in self.scope.subtrees:
-            if name not in state:
-                visit(name)
-
-    def expand(self, template: Any, via: tuple[tuple[str, Mark], ...], active: tuple[str, ...]) -> NodeSpec | None:
-        if template is None:
+    def expand(
+        self, template: Any, via: tuple[tuple[str, Mark], ...], active: tuple[str, ...], depth: int = 1
+    ) -> NodeSpec | None:
+        if template is None or self.too_deep:
+            return None
+        if depth > MAX_DEPTH or len(via) > MAX_DEPTH:
+            self.too_deep = True
+            uses = chain([f"{name} ({mark.short()})" for name, mark in via])
+            what = f"{MAX_DEPTH} levels deep" if depth > MAX_DEPTH else f"{MAX_DEPTH} subtree uses deep"
+            self.error(
+                via[-1][1] if via else template.mark,
+                "subtree",
+                f"the tree nests more than {what} after subtree expansion; subtree uses: {uses or 'none'}",
+            )
             return None
         if isinstance(template, _Reference):
             definition = self.scope.subtrees.get(template.subtree)
@@ -382,6 +410,7 @@ class _Checker:
                 self.templates.get(id(definition)),
                 (*via, (template.subtree, template.mark)),
                 (*active, template.subtree),
+                depth,
             )
             if instance is not None and template.name is not None:
                 for node in instance.iterate():
@@ -389,7 +418,7 @@ class _Checker:
                         node.name = f"{template.name}/{node.name}"
                 instance.name = template.name
             return instance
-        children = [c for c in (self.expand(child, via, active) for child in template.children) if c is not None]
+        children = [c for child in template.children if (c := self.expand(child, via, active, depth + 1)) is not None]
         return dataclasses.replace(template, children=children, via=via)
 
     def check_names(self, root: NodeSpec) -> None:
@@ -449,7 +478,18 @@ def check_file_set(
 
     """
     overrides = dict(overrides or {})
-    root, files, scope, errors = read_file_set(os.fspath(path))
+    try:
+        return _check(os.fspath(path), overrides)
+    except RecursionError:  # a last resort: the depth limits should keep every walk well inside it
+        message = f"the tree's includes or subtrees nest too deep to check (at most {MAX_DEPTH} levels)"
+        return None, [TreeError(os.fspath(path), 0, 0, "", message)]
+
+
+def _check(path: str, overrides: dict[str, Any]) -> tuple[NodeSpec | None, list[TreeError]]:
+    file_set = read_file_set(path)
+    root, files, scope, errors = file_set.root, file_set.files, file_set.scope, file_set.errors
+    if not file_set.complete:  # names the unread files define would be reported as unknown
+        return None, _sorted(errors, files)
     _check_overrides(scope, overrides, errors)
     checker = _Checker(scope, overrides, errors)
     definitions: list[Definition] = [d for f in files for d in f.subtrees.values()]

@@ -20,6 +20,7 @@ from py_trees.ports_utils import convert_str_to_type, is_instance_of_type
 
 _KEY_PART = r"[A-Za-z_][A-Za-z0-9_]*"
 _REFERENCE = re.compile(rf"^\{{(/?{_KEY_PART}(?:/{_KEY_PART})*)\}}$")
+_INFINITY_WORD = re.compile(r"^([-+]?)(?:inf|infinity)$", re.IGNORECASE)
 
 
 def looks_like_reference(value: Any) -> bool:
@@ -144,6 +145,17 @@ def _has_nan(value: Any) -> bool:
     return False
 
 
+def _infinity_hint(value: Any, data_type: Any) -> str:
+    """How YAML 1.2 spells infinity, if a number was meant and ``inf`` was written (a string to YAML)."""
+    args = get_args(data_type)
+    numeric = data_type in (int, float) or (get_origin(data_type) in (list, tuple) and args and args[0] in (int, float))
+    for v in value if isinstance(value, list | tuple) else [value]:
+        match = _INFINITY_WORD.match(v) if numeric and isinstance(v, str) else None
+        if match:
+            return f" (YAML 1.2 writes infinity as {match.group(1)}.inf)"
+    return ""
+
+
 def check_value(info: PortInformation, value: Any, *, as_port: bool) -> tuple[Any, str | None]:
     """Check a parameter value against its declaration.
 
@@ -168,7 +180,7 @@ def check_value(info: PortInformation, value: Any, *, as_port: bool) -> tuple[An
     else:
         value, problem = _check_scalar(info, value)
     if problem is not None:
-        return value, problem
+        return value, problem + _infinity_hint(value, info.data_type)
     if as_port and not survives_port_constant(value, info.data_type):
         return value, (
             f"{value!r} cannot be passed as a py_trees port constant "

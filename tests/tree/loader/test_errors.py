@@ -210,3 +210,56 @@ def test_ill_typed_override_is_reported_where_it_is_used(probes):
 def test_missing_file():
     errors = validate_file("no/such/tree.yaml")
     assert [str(e) for e in errors] == ["no/such/tree.yaml: tree file not found"]
+
+
+def test_a_directory_given_as_the_tree_file_says_so(tmp_path):
+    assert [str(e) for e in validate_file(tmp_path)] == [f"{tmp_path}: is a directory, not a tree file"]
+
+
+def test_a_directory_given_as_an_include_says_so(probes, tmp_path):
+    (tmp_path / "lib").mkdir()
+    main = tmp_path / "main.yaml"
+    main.write_text("version: 1\ninclude: [lib]\ntree: {type: ProbeLeaf, gain: 0.5}\n")
+    assert [e.message for e in validate_file(main)] == ["included path 'lib' is a directory, not a tree file"]
+
+
+TAGGED = """\
+version: 1
+include: !t [a.yaml]
+parameters: {P: !t 1, L: [0.5, !t 2]}
+subtrees: {s: !t {type: ProbeLeaf, gain: 0.5}, r: {subtree: !t s}}
+tree:
+  type: Sequence
+  memory: true
+  name: !t tagged name
+  children:
+    - {type: !t ProbeLeaf}
+    - {type: ProbeLeaf, name: A, gain: !t 0.5, tiny: $P}
+    - !t {type: ProbeLeaf}
+    - {type: Inverter, name: B, child: !t {type: ProbeLeaf}}
+    - {type: Sequence, name: C, memory: true, children: !t [{type: ProbeLeaf}]}
+"""
+
+
+def test_a_tagged_value_is_reported_once_and_never_as_a_python_class(probes, tmp_path):
+    # Each tag is an error of its own; nothing follows from it ("got a _Invalid" did).
+    path = tmp_path / "tagged.yaml"
+    path.write_text(TAGGED)
+    exc = load_fails(path, probes)
+    assert all("explicit YAML tag '!t' is not allowed" in e.message for e in exc.errors), str(exc)
+    assert len(exc.errors) == TAGGED.count("!t")
+    whole = tmp_path / "document.yaml"
+    whole.write_text("!t {version: 1, tree: {type: ProbeLeaf, gain: 0.5}}\n")
+    assert [e.message[:26] for e in validate_file(whole)] == ["explicit YAML tag '!t' is "]
+
+
+@pytest.mark.parametrize(("written", "hint"), [("inf", ".inf"), ("-Infinity", "-.inf"), ("INF", ".inf")])
+def test_infinity_spelt_the_python_way_hints_at_the_yaml_one(probes, tmp_path, written, hint):
+    path = tmp_path / "inf.yaml"
+    path.write_text(f"version: 1\ntree: {{type: ProbeLeaf, gain: 0.5, tiny: {written}}}\n")
+    (error,) = validate_file(path)
+    assert error.message.endswith(f"expected float, got str {written!r} (YAML 1.2 writes infinity as {hint})")
+    (error,) = validate_file(FIXTURES / "valid" / "main.yaml", parameters={"THRESHOLD": written})
+    assert f"(YAML 1.2 writes infinity as {hint})" in error.message
+    path.write_text("version: 1\ntree: {type: ProbeLeaf, gain: 0.5, label: inf}\n")  # a string port: no hint
+    assert validate_file(path) == []
