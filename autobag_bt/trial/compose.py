@@ -2,13 +2,16 @@
 
 Shared by ``autobag-bt run`` and ``autobag-bt evaluate`` (which runs many of these in
 worker processes). Problems the user can fix raise :class:`TrialSetupError` before
-anything moves.
+anything moves or is written: :func:`check_trial` finds them all (the output directory,
+the tree, the perception model's name, the backend and its options) in well under a
+second, and :func:`run_trial` starts with it.
 """
 
 from __future__ import annotations
 
-import datetime as _dt
+import math
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -16,7 +19,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from autobag_bt.params import PAPER
-from autobag_bt.perception.registry import load_model
+from autobag_bt.perception.registry import load_model, registered_models
 from autobag_bt.perception.service import PerceptionService
 from autobag_bt.robot import options as opts
 from autobag_bt.robot.capabilities import GroundTruth, TrialInfo
@@ -28,6 +31,7 @@ from autobag_bt.tree.loader import TreeFileError, load_tree
 from autobag_bt.trial.judge import VERDICT_FIELDS, Judge
 from autobag_bt.trial.loop import TrialLoop, sigterm_as_keyboard_interrupt
 from autobag_bt.trial.result import RunResult, RunStatus
+from autobag_bt.trial.rundir import DEFAULT_RUNS, OutputDirError, check_run_dir, check_writable_dir, make_run_dir
 from autobag_bt.trial.runlog import RunLog
 
 
@@ -43,11 +47,16 @@ class TrialConfig:
         tree: Tree file.
         backend: Registered backend name.
         perception: Perception model name; required (the oracle is never a default).
-        seed: Seed of the scene and of sampled grasp points.
-        out: Run directory; default ``runs/<date-time>``.
-        time_limit: Wall-time limit (s).
+        seed: Seed of the scene and of sampled grasp points (an integer >= 0).
+        out: Run directory, new or empty; default a new ``runs/<date-time>``.
+        time_limit: Wall-time limit (s, > 0) of the trial after the reset: from the tree's
+            set-up to its end, the span ``result.json`` reports as ``duration_s`` (the
+            reset's own time is ``reset_s``). ``None``: no limit.
         parameters: Overrides of the tree's ``parameters:``.
-        backend_options: Backend constructor options (e.g. ``bag``, ``tier``).
+        backend_options: Backend options (e.g. ``bag``, ``tier``): strings or typed
+            values, converted and checked by the backend's ``Config``.
+        overwrite: Replace a previous run in ``out`` (its files only, see
+            :mod:`autobag_bt.trial.rundir`) instead of refusing a non-empty directory.
     """
 
     tree: str
@@ -58,10 +67,24 @@ class TrialConfig:
     time_limit: float | None = None
     parameters: dict[str, Any] = field(default_factory=dict)
     backend_options: dict[str, Any] = field(default_factory=dict)
+    overwrite: bool = False
 
-    def run_dir(self) -> Path:
-        """The run directory this trial writes."""
-        return Path(self.out) if self.out else Path("runs") / _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+
+@dataclass(frozen=True)
+class TrialPlan:
+    """What :func:`check_trial` found valid: the tree, built but not set up, and the backend's configuration.
+
+    Attributes:
+        root: The tree's root behaviour.
+        backend_class: The registered backend class.
+        config: Its configuration (``backend_class.Config``), checked.
+        options: The options that were set (with the seed), in their configured types.
+    """
+
+    root: Any
+    backend_class: Any
+    config: Any
+    options: dict[str, Any]
 
 
 def objects_to_insert(root: Any) -> int:
@@ -105,6 +128,62 @@ def _no_trial(backend: Any, out: Path, extra: dict[str, Any], error: BaseExcepti
     return result
 
 
+def check_trial(cfg: TrialConfig, *, check_out: bool = True) -> TrialPlan:
+    """Check everything about a trial that can be checked without building its backend.
+
+    Args:
+        cfg: The trial.
+        check_out: Check ``cfg.out`` (a sweep checks its own directory instead).
+
+    Returns:
+        The loaded tree and the backend's checked configuration.
+
+    Raises:
+        TrialSetupError: The first problem found: the seed or time limit out of range,
+            an output directory that cannot be written or holds an earlier run (without
+            ``overwrite``), a tree file error, no or an unknown perception model, an
+            unknown backend, or an option it rejects. Nothing has been written.
+    """
+    if cfg.seed is not None and (isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int) or cfg.seed < 0):
+        raise TrialSetupError(f"seed {cfg.seed!r} is out of range; valid: an integer >= 0")
+    limit = cfg.time_limit
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int | float) or not limit > 0):
+        raise TrialSetupError(f"time limit {limit!r} is out of range; valid: a number of seconds > 0")
+    if limit is not None and math.isinf(limit):
+        raise TrialSetupError("time limit inf is out of range; valid: a number of seconds > 0 (leave it out for none)")
+    if check_out:
+        try:
+            if cfg.out is None:
+                check_writable_dir(DEFAULT_RUNS, f"the default run directory {DEFAULT_RUNS}/<date-time>")
+            else:
+                check_run_dir(Path(cfg.out), overwrite=cfg.overwrite)
+        except OutputDirError as e:
+            raise TrialSetupError(str(e)) from e
+    try:
+        root = load_tree(cfg.tree, parameters=cfg.parameters or None)
+    except TreeFileError as e:
+        raise TrialSetupError(str(e)) from e
+    if cfg.perception is None:
+        raise TrialSetupError(
+            "no trained perception model is installed yet: pass --perception oracle to use the "
+            "simulator's ground-truth segmentation (measures the controller apart from perception)"
+        )
+    if cfg.perception not in registered_models():
+        try:
+            load_model(cfg.perception)  # raises, saying which models are registered
+        except LookupError as e:
+            raise TrialSetupError(str(e)) from e
+    options = dict(cfg.backend_options)
+    if cfg.seed is not None:
+        options["seed"] = cfg.seed
+    try:
+        backend_cls = backend_class(cfg.backend)
+        config = opts.from_options(backend_cls.Config, options)
+    except (UnknownBackendError, opts.OptionError) as e:
+        raise TrialSetupError(str(e)) from e
+    return TrialPlan(root, backend_cls, config, {k: getattr(config, k) for k in options})
+
+
 def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[RunResult, Path]:
     """Run one trial and write its run directory.
 
@@ -116,52 +195,45 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
         The result (also in ``RUN_DIR/result.json``) and the run directory.
 
     Raises:
-        TrialSetupError: For input the user can fix; nothing has moved then.
+        TrialSetupError: For input the user can fix (:func:`check_trial`); nothing has
+            moved or been written then.
     """
+    plan = check_trial(cfg)
     try:
-        root = load_tree(cfg.tree, parameters=cfg.parameters or None)
-    except TreeFileError as e:
-        raise TrialSetupError(str(e)) from e
-    if cfg.perception is None:
-        raise TrialSetupError(
-            "no trained perception model is installed yet: pass --perception oracle to use the "
-            "simulator's ground-truth segmentation (measures the controller apart from perception)"
-        )
-    try:
-        model = load_model(cfg.perception)
+        model = load_model(cfg.perception or "")
     except LookupError as e:
         raise TrialSetupError(str(e)) from e
-    options = dict(cfg.backend_options)
-    if cfg.seed is not None:
-        options["seed"] = cfg.seed
     try:
-        backend_cls = backend_class(cfg.backend)
-        config = opts.from_options(backend_cls.Config, options)
-    except (UnknownBackendError, opts.OptionError) as e:
-        raise TrialSetupError(str(e)) from e
-    try:
-        backend = backend_cls(config)
+        backend = plan.backend_class(plan.config)
     except (TypeError, ValueError, KeyError) as e:  # e.g. a film the bag's geometry does not allow
         raise TrialSetupError(f"backend '{cfg.backend}' rejected its configuration: {e}") from e
-    out = cfg.run_dir()
+    try:
+        out = make_run_dir(Path(cfg.out) if cfg.out is not None else None, overwrite=cfg.overwrite)
+    except OutputDirError as e:
+        backend.close()
+        raise TrialSetupError(str(e)) from e
+    root, config = plan.root, plan.config
     executor = PrimitiveExecutor(backend)
     extra: dict[str, Any] = {
         "tree": str(cfg.tree),
         "backend": cfg.backend,
         "seed": cfg.seed,
         "perception": cfg.perception,
-        **options,
+        **plan.options,
         "backend_config": opts.to_dict(config),
+        "time_limit_s": cfg.time_limit,  # bounds duration_s: the trial after the reset
     }
     try:
         failed: BaseException | None = None
         restore = sigterm_as_keyboard_interrupt()  # SIGTERM during a reset: as Ctrl-C
+        t0 = time.time()
         try:
             backend.reset(seed=cfg.seed)
         except (Exception, KeyboardInterrupt) as e:  # e.g. no state of the requested tier for this seed
             failed = e
         finally:
             restore()
+            extra["reset_s"] = round(time.time() - t0, 3)
         if failed is not None:
             return _no_trial(backend, out, extra, failed), out
         if isinstance(backend, TrialInfo):  # what the backend knows of this trial

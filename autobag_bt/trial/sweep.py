@@ -4,6 +4,11 @@ Each trial runs in its own worker process (a simulator is single-threaded; one p
 core) and writes its own run directory ``OUT/tier<T>/seed<NNN>/``; what each primitive
 did is read back from its ``log.jsonl``. The sweep's table is
 :class:`~autobag_bt.trial.summary.Summary`, written after every finished trial.
+
+Before the first trial starts, the sweep checks its directory (new or empty, or
+``overwrite``: see :mod:`autobag_bt.trial.rundir`; a sweep cannot be resumed) and each
+tier's trial set-up (:func:`~autobag_bt.trial.compose.check_trial`: the tree, the
+perception model, the backend options), so bad input ends it before anything runs.
 """
 
 from __future__ import annotations
@@ -20,8 +25,10 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from autobag_bt.trial.compose import TrialConfig, TrialSetupError, run_trial
+from autobag_bt.robot import options as opts
+from autobag_bt.trial.compose import TrialConfig, TrialSetupError, check_trial, run_trial
 from autobag_bt.trial.result import RunStatus
+from autobag_bt.trial.rundir import OutputDirError, check_sweep_dir, clear_sweep_dir
 from autobag_bt.trial.summary import Summary
 
 
@@ -90,6 +97,7 @@ def evaluate(
     out: Path,
     progress: Any = "stderr",
     worker: Callable[[TrialConfig], dict[str, Any]] | None = None,
+    overwrite: bool = False,
 ) -> Summary:
     """Run ``tiers x seeds`` trials of ``base``, ``jobs`` at a time.
 
@@ -105,14 +113,29 @@ def evaluate(
         worker: What runs one trial and returns its ``result.json`` content (a
             module-level function: worker processes import it; tests substitute one);
             None: this module's ``_one``, looked up at the call.
+        overwrite: Replace a previous sweep in ``out`` (its summaries and run
+            directories) instead of refusing a non-empty directory.
 
     Returns:
         The summary (also written to ``out``).
 
     Raises:
-        TrialSetupError: If the first trial's set-up is rejected (bad tree, backend, ...).
+        TrialSetupError: Before any trial runs or anything is written: no tiers or
+            seeds, a sweep directory that cannot be written or holds an earlier sweep
+            (without ``overwrite``), or a tier's trial set-up rejected (bad tree,
+            perception model, backend, option).
     """
     tiers, seeds = list(tiers), list(seeds)  # each is walked more than once
+    if not tiers or not seeds:
+        raise TrialSetupError(f"nothing to run: {len(tiers)} tiers x {len(seeds)} seeds (give at least one of each)")
+    for key in ("tier", "seed"):
+        if key in base.backend_options:
+            raise TrialSetupError(
+                f"--option {key}: a sweep sets each trial's tier and seed; use --tiers, --seeds and --first-seed"
+            )
+    bad_seeds = [s for s in seeds if isinstance(s, bool) or not isinstance(s, int) or s < 0]
+    if bad_seeds:
+        raise TrialSetupError(f"seed {bad_seeds[0]!r} is out of range; valid: an integer >= 0")
     if progress == "stderr":
         progress = sys.stderr
     worker = worker or _one
@@ -126,6 +149,20 @@ def evaluate(
         for tier in tiers
         for seed in seeds
     ]
+    try:
+        check_sweep_dir(out, overwrite=overwrite)
+    except OutputDirError as e:
+        raise TrialSetupError(str(e)) from e
+    per_tier: dict[Any, TrialConfig] = {}
+    for c in configs:
+        per_tier.setdefault(c.backend_options["tier"], c)
+    plans = {tier: check_trial(c, check_out=False) for tier, c in per_tier.items()}
+    if overwrite:
+        try:
+            clear_sweep_dir(out)
+        except OSError as e:
+            raise TrialSetupError(f"--out {out}: cannot clear it: {e}") from e
+    first = plans[tiers[0]]
     summary = Summary(
         expected=len(configs),
         setup={
@@ -133,7 +170,9 @@ def evaluate(
             "backend": base.backend,
             "perception": base.perception,
             "parameters": dict(base.parameters),
-            "backend_options": {k: v for k, v in base.backend_options.items() if k != "tier"},
+            "backend_options": {k: v for k, v in first.options.items() if k not in ("tier", "seed")},
+            # the whole configuration the first trial ran with (the others differ in tier and seed)
+            "backend_config": opts.to_dict(first.config),
             "tiers": tiers,
             "seeds": seeds,
             "jobs": jobs,

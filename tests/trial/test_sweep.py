@@ -6,8 +6,19 @@ import os
 import time
 from pathlib import Path
 
+import pytest
+
+from autobag_bt.robot import registry as backend_registry
 from autobag_bt.trial.compose import TrialConfig
 from autobag_bt.trial.sweep import Summary, evaluate, primitive_outcomes
+from tests.doubles import BackendEntryPoint, ScriptedBackend, bag_states
+
+
+@pytest.fixture
+def scripted(monkeypatch):
+    """A "scripted" backend, registered: the sweep checks each tier's set-up before it starts."""
+    entry = BackendEntryPoint(lambda **o: ScriptedBackend(bag_states(), "upward"))
+    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"scripted": entry})
 
 
 def _action(kind, status):
@@ -76,7 +87,7 @@ def die_on_seed_1(cfg):
     return {"status": "failure", "seed": cfg.seed, "tier": cfg.backend_options.get("tier"), "wall_s": 0.1} | judged
 
 
-def test_a_worker_that_dies_ends_the_sweep_with_its_trials_recorded_as_errors(tmp_path):
+def test_a_worker_that_dies_ends_the_sweep_with_its_trials_recorded_as_errors(tmp_path, scripted):
     base = TrialConfig(tree=Path("trees/autobag.yaml"), backend="scripted", perception="oracle")
     lines = io.StringIO()
     summary = evaluate(base, tiers=[1], seeds=range(4), jobs=2, out=tmp_path, progress=lines, worker=die_on_seed_1)
@@ -105,7 +116,7 @@ def interrupted_on_seed_0(cfg):
     return die_on_seed_1(cfg) if cfg.seed != 1 else {"status": "failure", "seed": 1, "tier": 1, "wall_s": 0.3}
 
 
-def test_a_trial_interrupted_in_a_worker_ends_the_sweep_after_those_in_flight(tmp_path):
+def test_a_trial_interrupted_in_a_worker_ends_the_sweep_after_those_in_flight(tmp_path, scripted):
     base = TrialConfig(tree=Path("trees/autobag.yaml"), backend="scripted", perception="oracle")
     s = evaluate(base, tiers=[1], seeds=range(6), jobs=2, out=tmp_path, progress=None, worker=interrupted_on_seed_0)
     assert s.interrupted
