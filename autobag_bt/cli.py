@@ -3,29 +3,38 @@
 Exit codes: 0 ok (for ``run``: the tree ended in SUCCESS; for ``evaluate``: every trial
 was judged), 1 run failure (the tree ended in FAILURE, was interrupted, timed out or the
 backend failed; a sweep with a trial not judged or stopped by Ctrl-C), 2 bad input (a
-tree file error, an unknown backend or perception model, a bad option), 3 no trial ran
-(``run``: the reset failed or something crashed).
+tree file error, an unknown backend or perception model, a bad option or argument, an
+output path that cannot be written or holds an earlier run), 3 no trial ran (``run``:
+the reset failed or something crashed). Bad input is found before anything runs or is
+written.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import py_trees
 
 from autobag_bt import __version__
+from autobag_bt.robot import options as opts
+from autobag_bt.robot.registry import UnknownBackendError, backend_class
 from autobag_bt.tree.catalogue import catalogue_markdown, catalogue_text, parameters_markdown
 from autobag_bt.tree.display import dot_graph
 from autobag_bt.tree.loader import TreeFileError, load_tree, validate_file
 from autobag_bt.tree.loader.source import resolve_plain_scalar
 from autobag_bt.trial.compose import TrialConfig, TrialSetupError, run_trial
 from autobag_bt.trial.result import RunStatus
+from autobag_bt.trial.rundir import OutputDirError, check_output_file
 from autobag_bt.trial.sweep import evaluate
 
 EXIT_OK, EXIT_RUN_FAILURE, EXIT_BAD_INPUT, EXIT_TRIAL_ERROR = 0, 1, 2, 3
+DOT_FORMATS = ("dot", "gv", "png", "svg", "pdf")
+"""Formats ``autobag-bt dot -o`` writes, by the output's suffix."""
 
 
 class BadInputError(Exception):
@@ -42,19 +51,69 @@ def _load(path: str, overrides: dict[str, Any] | None = None) -> py_trees.behavi
         raise BadInputError(f"{path}: {e.strerror or e}") from e
 
 
-def _parse_sets(items: list[str]) -> dict[str, Any]:
-    """Parse NAME=VALUE pairs; values are read as YAML 1.2 scalars, as in tree files."""
+def _pairs(items: list[str], flag: str, metavar: str, read: Callable[[str], Any]) -> dict[str, Any]:
+    """Parse ``KEY=VALUE`` items of ``flag``, each value read by ``read``."""
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise BadInputError(f"--set expects NAME=VALUE, got '{item}'")
-        out[key] = resolve_plain_scalar(value)
+            raise BadInputError(f"{flag} expects {metavar}, got '{item}'")
+        out[key] = read(value)
     return out
 
 
+def _parse_sets(items: list[str]) -> dict[str, Any]:
+    """``--set NAME=VALUE`` pairs; values are read as YAML 1.2 scalars, as in tree files."""
+    return _pairs(items, "--set", "NAME=VALUE", resolve_plain_scalar)
+
+
+def _option_value(text: str) -> str:
+    """An ``--option`` value as written, but YAML's ``.inf``/``.nan`` spelt as Python's ``inf``/``nan``.
+
+    The backend's ``Config`` converts each value by its field's type; read as YAML first,
+    ``resolution=0x100`` would be the hex integer 256.
+    """
+    value = resolve_plain_scalar(text)
+    return str(value) if isinstance(value, float) and not math.isfinite(value) else text
+
+
+def _parse_options(items: list[str]) -> dict[str, str]:
+    """``--option KEY=VALUE`` pairs (:func:`_option_value`)."""
+    return _pairs(items, "--option", "KEY=VALUE", _option_value)
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got '{text}'") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is out of range; valid: an integer >= 0")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is out of range; valid: an integer >= 1")
+    return value
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got '{text}'") from None
+    if not (value > 0 and math.isfinite(value)):  # NaN fails the comparison
+        raise argparse.ArgumentTypeError(f"{text} is out of range; valid: a finite number of seconds > 0")
+    return value
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
-    """Validate tree files; print every error with file:line."""
+    """Validate tree files; print every error as file:line:column: message."""
     bad = 0
     for f in args.files:
         errors = validate_file(f)
@@ -68,15 +127,21 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_dot(args: argparse.Namespace) -> int:
-    """Write the tree as Graphviz DOT (stdout), or PNG/SVG/DOT by the output's suffix."""
+    """Write the tree as Graphviz DOT (stdout), or DOT, PNG, SVG or PDF by the output's suffix."""
+    out = Path(args.output) if args.output is not None else None
+    fmt = "dot"
+    if out is not None:  # checked before the tree is loaded
+        fmt = out.suffix.lstrip(".").lower() or "dot"
+        if fmt not in DOT_FORMATS:
+            raise BadInputError(f"-o {out}: unknown format '{fmt}' (use {', '.join('.' + f for f in DOT_FORMATS)})")
+        try:
+            check_output_file(out, f"-o {out}")
+        except OutputDirError as e:
+            raise BadInputError(str(e)) from e
     graph = dot_graph(_load(args.file))
-    if args.output is None:
+    if out is None:
         sys.stdout.write(graph.to_string())
         return EXIT_OK
-    out = Path(args.output)
-    fmt = out.suffix.lstrip(".").lower() or "dot"
-    if fmt not in ("dot", "gv", "png", "svg", "pdf"):
-        raise BadInputError(f"-o {out}: unknown format '{fmt}' (use .dot, .png, .svg or .pdf)")
     if fmt in ("dot", "gv"):
         out.write_text(graph.to_string())
     else:
@@ -98,7 +163,7 @@ def cmd_nodes(args: argparse.Namespace) -> int:
 
 
 def _backend_options(args: argparse.Namespace) -> dict[str, Any]:
-    options: dict[str, Any] = dict(_parse_sets(args.option))
+    options: dict[str, Any] = dict(_parse_options(args.option))
     if args.bag is not None:
         options["bag"] = args.bag
     if getattr(args, "tier", None) is not None:
@@ -106,8 +171,23 @@ def _backend_options(args: argparse.Namespace) -> dict[str, Any]:
     return options
 
 
+def _option_help(args: argparse.Namespace) -> bool:
+    """Print the backend's options if ``--option help`` was given; return whether it was."""
+    if "help" not in args.option:
+        return False
+    try:
+        config = backend_class(args.backend).Config
+    except UnknownBackendError as e:
+        raise BadInputError(str(e)) from e
+    print(f"Options of backend '{args.backend}' (--option KEY=VALUE; --bag, --tier and --seed set three of them):")
+    print(opts.describe(config))
+    return True
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a tree on a backend and write the run directory."""
+    if _option_help(args):
+        return EXIT_OK
     cfg = TrialConfig(
         tree=args.file,
         backend=args.backend,
@@ -117,6 +197,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         time_limit=args.time_limit,
         parameters=_parse_sets(args.set),
         backend_options=_backend_options(args),
+        overwrite=args.overwrite,
     )
     try:
         result, out = run_trial(cfg)
@@ -131,6 +212,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """Run seeded trials per tier in parallel and summarise them in the paper's terms."""
+    if _option_help(args):
+        return EXIT_OK
     base = TrialConfig(
         tree=args.file,
         backend=args.backend,
@@ -146,11 +229,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             seeds=range(args.first_seed, args.first_seed + args.seeds),
             jobs=args.jobs,
             out=Path(args.out),
+            overwrite=args.overwrite,
         )
     except TrialSetupError as e:
         raise BadInputError(str(e)) from e
     print(summary.markdown())
-    print(f"summary: {Path(args.out) / 'summary.md'}")
+    if (Path(args.out) / "summary.md").is_file():
+        print(f"summary: {Path(args.out) / 'summary.md'}")
     if summary.interrupted:
         print(
             f"autobag-bt evaluate: interrupted after {len(summary.trials)} of {summary.expected} trials",
@@ -158,6 +243,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         )
         return EXIT_RUN_FAILURE
     return EXIT_OK if summary.errors == 0 else EXIT_RUN_FAILURE
+
+
+TIME_LIMIT_HELP = (
+    "wall-time limit in seconds (> 0){each} of the trial after the reset: the span result.json reports as "
+    "duration_s (the reset's own time is reset_s); a trial that reaches it ends as 'timeout'"
+)
+OPTION_HELP = (
+    "backend option, repeatable; '--option help' lists the backend's options with type, unit, default and range"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -171,32 +265,49 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     v = sub.add_parser(
-        "validate", help="check tree files; print every error as file:line", description=cmd_validate.__doc__
+        "validate",
+        help="check tree files; print every error as file:line:column: message",
+        description=cmd_validate.__doc__,
     )
     v.add_argument("files", nargs="+", metavar="FILE")
     v.set_defaults(func=cmd_validate)
 
-    d = sub.add_parser("dot", help="draw a tree (Graphviz DOT, PNG or SVG)", description=cmd_dot.__doc__)
+    d = sub.add_parser("dot", help="draw a tree (Graphviz DOT, PNG, SVG or PDF)", description=cmd_dot.__doc__)
     d.add_argument("file", metavar="FILE")
-    d.add_argument("-o", "--output", help="out.dot | out.png | out.svg (default: DOT on stdout)")
+    d.add_argument(
+        "-o",
+        "--output",
+        metavar="OUT",
+        help="out.dot | out.gv | out.png | out.svg | out.pdf, by suffix (default: DOT on stdout); "
+        "PNG, SVG and PDF need Graphviz's 'dot'",
+    )
     d.set_defaults(func=cmd_dot)
 
     n = sub.add_parser("nodes", help="list node types and their parameters", description=cmd_nodes.__doc__)
-    n.add_argument("--markdown", action="store_true", help="print the catalogue as Markdown (docs/nodes.md)")
-    n.add_argument("--parameters", action="store_true", help="print the paper parameters as Markdown")
+    what = n.add_mutually_exclusive_group()
+    what.add_argument("--markdown", action="store_true", help="print the catalogue as Markdown (docs/nodes.md)")
+    what.add_argument("--parameters", action="store_true", help="print the paper parameters as Markdown")
     n.set_defaults(func=cmd_nodes)
 
     r = sub.add_parser("run", help="run a tree on a backend", description=cmd_run.__doc__)
     r.add_argument("file", metavar="FILE")
     r.add_argument("--backend", default="mujoco", help="registered backend name (default: mujoco)")
-    r.add_argument("--seed", type=int, default=None, help="seed of the scene and of sampled grasp points")
-    r.add_argument("--out", metavar="RUN_DIR", help="run directory (default: runs/<date-time>)")
+    r.add_argument(
+        "--seed", type=_non_negative_int, default=None, help="seed (>= 0) of the scene and of sampled grasp points"
+    )
+    r.add_argument("--out", metavar="RUN_DIR", help="run directory, new or empty (default: a new runs/<date-time>)")
+    r.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the previous run in RUN_DIR: deletes its result.json, log.jsonl, steps/, tree.dot and "
+        "trial.mp4 (refused if RUN_DIR holds anything else)",
+    )
     r.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle' (simulation only)")
     r.add_argument("--bag", default=None, help="bag name for the simulator (train1..train4, test)")
     r.add_argument("--tier", type=int, choices=(1, 2, 3), default=None, help="initial-state tier (simulator)")
-    r.add_argument("--time-limit", type=float, default=None, metavar="S", help="wall-time limit in seconds")
+    r.add_argument("--time-limit", type=_seconds, default=None, metavar="S", help=TIME_LIMIT_HELP.format(each=""))
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
-    r.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="backend constructor option")
+    r.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help=OPTION_HELP)
     r.set_defaults(func=cmd_run)
 
     e = sub.add_parser(
@@ -207,13 +318,29 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle'")
     e.add_argument("--bag", default=None, help="bag name (train1..train4, test)")
     e.add_argument("--tiers", type=int, nargs="+", default=[1, 2, 3], choices=(1, 2, 3), help="tiers (default: 1 2 3)")
-    e.add_argument("--seeds", type=int, default=10, help="trials per tier (default: 10)")
-    e.add_argument("--first-seed", type=int, default=0, help="first seed (default: 0)")
-    e.add_argument("--jobs", type=int, default=2, help="trials run at once, one process each (default: 2)")
-    e.add_argument("--time-limit", type=float, default=None, metavar="S", help="wall-time limit per trial (s)")
-    e.add_argument("--out", default="runs/evaluate", metavar="DIR", help="one run directory per trial + summary")
+    e.add_argument("--seeds", type=_positive_int, default=10, help="trials per tier, >= 1 (default: 10)")
+    e.add_argument("--first-seed", type=_non_negative_int, default=0, help="first seed, >= 0 (default: 0)")
+    e.add_argument(
+        "--jobs", type=_positive_int, default=2, help="trials run at once, one process each, >= 1 (default: 2)"
+    )
+    e.add_argument(
+        "--time-limit", type=_seconds, default=None, metavar="S", help=TIME_LIMIT_HELP.format(each=" per trial")
+    )
+    e.add_argument(
+        "--out",
+        default="runs/evaluate",
+        metavar="DIR",
+        help="sweep directory, new or empty: summary.md, summary.json and DIR/tier<T>/seed<NNN>/ per trial "
+        "(default: runs/evaluate)",
+    )
+    e.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the previous sweep in DIR: deletes its summaries and tier<T>/ run directories (refused if "
+        "DIR holds anything else; a sweep cannot be resumed)",
+    )
     e.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
-    e.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help="backend constructor option")
+    e.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help=OPTION_HELP)
     e.set_defaults(func=cmd_evaluate)
     return p
 
