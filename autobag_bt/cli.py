@@ -172,8 +172,13 @@ def _backend_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _option_help(args: argparse.Namespace) -> bool:
-    """Print the backend's options if ``--option help`` was given; return whether it was."""
+    """Print the backend's options if ``--option help`` was given; return whether it was.
+
+    Otherwise the tree FILE, optional only for ``--option help``, must have been given.
+    """
     if "help" not in args.option:
+        if args.file is None:
+            args.parser.error("the following arguments are required: FILE")
         return False
     try:
         config = backend_class(args.backend).Config
@@ -290,7 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
     n.set_defaults(func=cmd_nodes)
 
     r = sub.add_parser("run", help="run a tree on a backend", description=cmd_run.__doc__)
-    r.add_argument("file", metavar="FILE")
+    r.add_argument("file", metavar="FILE", nargs="?", help="the tree (optional with --option help)")
     r.add_argument("--backend", default="mujoco", help="registered backend name (default: mujoco)")
     r.add_argument(
         "--seed", type=_non_negative_int, default=None, help="seed (>= 0) of the scene and of sampled grasp points"
@@ -308,12 +313,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--time-limit", type=_seconds, default=None, metavar="S", help=TIME_LIMIT_HELP.format(each=""))
     r.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
     r.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help=OPTION_HELP)
-    r.set_defaults(func=cmd_run)
+    r.set_defaults(func=cmd_run, parser=r)
 
     e = sub.add_parser(
         "evaluate", help="seeded trials per tier, summarised as the paper's table", description=cmd_evaluate.__doc__
     )
-    e.add_argument("file", metavar="FILE")
+    e.add_argument("file", metavar="FILE", nargs="?", help="the tree (optional with --option help)")
     e.add_argument("--backend", default="mujoco", help="registered backend name (default: mujoco)")
     e.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle'")
     e.add_argument("--bag", default=None, help="bag name (train1..train4, test)")
@@ -341,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
     e.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help=OPTION_HELP)
-    e.set_defaults(func=cmd_evaluate)
+    e.set_defaults(func=cmd_evaluate, parser=e)
     return p
 
 

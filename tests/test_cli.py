@@ -387,8 +387,9 @@ def test_option_help_lists_every_field_with_type_unit_default_and_range(capsys, 
     assert out.startswith("Options of backend 'mujoco'")
     assert "  video_fps: float (1/s), default 10.0, valid 0 to 50. " in out
     assert "  resolution: WxH (px), default 160x120, valid 32 to 1280. " in out
-    assert main(["evaluate", TREE, "--backend", "mujoco", "--option", "help"]) == 0
+    assert main(["evaluate", "--option", "help"]) == 0  # no tree needed, mujoco the default backend
     assert "friction: str, default own, valid one of 'own', 'shared'" in capsys.readouterr().out
+    assert "required: FILE" in _usage_error(["run", "--perception", "oracle"], capsys)
 
 
 def test_option_help_is_in_the_help_text(capsys):
