@@ -103,6 +103,8 @@ class TrialLoop:
             context.executor.on_end.append(judge.on_action)
         self._logged = 0
         self._last_line = ""
+        if log is not None:
+            log.follow(self.tree)
         context.on_frame.append(self._log_finished)
         context.observe_after_actions = log is not None
 

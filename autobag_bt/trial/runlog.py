@@ -3,9 +3,11 @@
 Layout of a run directory::
 
     RUN_DIR/
-      log.jsonl        one JSON object a line: "start", "tick" (tree snapshot of the nodes
-                       visited, only when something changed), "action" (primitive,
-                       parameters, outcome, metrics of the frame after it), "end"
+      log.jsonl        one JSON object a line: "start", "initial" (metrics of the first
+                       frame), "tick" (the nodes that tick visited and their statuses,
+                       only when the visited path or a status changed), "action"
+                       (primitive, parameters, outcome, metrics of the frame after it),
+                       "end" (as result.json)
       steps/NNN_<kind>.png   overhead frame | segmentation overlay after each action
                              (initial.png: before the first); NNN_<kind>_labels.png: the
                              class map itself (uint8, 0 background, 1 bag, 2 rim, 3 handle)
@@ -23,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -59,6 +62,13 @@ STEP_HOLD_S = 0.5
 """How long (s of video) each decision frame is shown."""
 
 
+def _preorder(node: py_trees.behaviour.Behaviour) -> Iterator[py_trees.behaviour.Behaviour]:
+    """``node`` and its descendants, each parent before its children (the order a tree reads)."""
+    yield node
+    for child in node.children:
+        yield from _preorder(child)
+
+
 def caption_bar(width: int, text: str) -> np.ndarray:
     """A white 22-px RGB strip with a caption."""
     bar = np.full((22, width, 3), 255, np.uint8)
@@ -69,9 +79,17 @@ def caption_bar(width: int, text: str) -> np.ndarray:
 class RunLog:
     """Writes a run directory.
 
+    The tree's ticks are seen through py_trees' own
+    :class:`~py_trees.visitors.SnapshotVisitor` (:meth:`follow` attaches it), so a
+    "tick" event lists the nodes that tick visited: a memory Sequence's child that
+    finished on an earlier tick is not ticked again, and is not logged as visited.
+
     Args:
         out_dir: The run directory (created).
         images: Write a step image per action.
+
+    Attributes:
+        snapshot: The visitor that records each tick's visited nodes and statuses.
     """
 
     def __init__(self, out_dir: Path, *, images: bool = True) -> None:
@@ -81,7 +99,8 @@ class RunLog:
         if images:
             (self.dir / "steps").mkdir(exist_ok=True)
         self._log: IO[str] = open(self.dir / "log.jsonl", "w", buffering=1)  # noqa: SIM115 - closed in close()
-        self._last_snapshot: dict[str, str] | None = None
+        self.snapshot = py_trees.visitors.SnapshotVisitor()
+        self._tick_logged: int | None = None
         self._video: cv2.VideoWriter | None = None
         self._video_size: tuple[int, int] | None = None
         self.video_fps = VIDEO_FPS
@@ -92,13 +111,27 @@ class RunLog:
         """Append one line."""
         self._log.write(json.dumps(jsonable({"event": kind, "t": round(time.time() - self.t0, 4), **fields})) + "\n")
 
+    def follow(self, tree: py_trees.trees.BehaviourTree) -> None:
+        """Attach :attr:`snapshot` to ``tree``, so that :meth:`tick` can log what each tick visited."""
+        tree.add_visitor(self.snapshot)
+
     def tick(self, tree: py_trees.trees.BehaviourTree) -> None:
-        """Log the visited nodes' statuses if they changed since the last tick."""
-        snap = {n.name: n.status.value for n in tree.root.iterate() if n.status != py_trees.common.Status.INVALID}
-        if snap != self._last_snapshot:
-            tip = tree.root.tip()
-            self.event("tick", tick=tree.count, tip=tip.name if tip else None, nodes=snap)
-            self._last_snapshot = snap
+        """Log the nodes the last tick visited, if the visited path or a status changed.
+
+        The event is ``{"event": "tick", "tick": N, "tip": NAME, "visited": {NAME:
+        STATUS}}``, nodes parents first. py_trees' ``SnapshotVisitor.changed`` flags a new
+        node or status on the path; a path that only got shorter counts as a change too.
+        A tick is logged at most once, and only while :attr:`snapshot` follows ``tree``.
+        """
+        snap = self.snapshot
+        if tree.count == self._tick_logged or snap not in tree.visitors or not snap.visited:
+            return
+        if not snap.changed and snap.visited.keys() == snap.previously_visited.keys():
+            return
+        self._tick_logged = tree.count
+        tip = tree.root.tip()
+        visited = {n.name: snap.visited[n.id].value for n in _preorder(tree.root) if n.id in snap.visited}
+        self.event("tick", tick=tree.count, tip=tip.name if tip else None, visited=visited)
 
     def step_image(self, index: int, kind: str, rgb: np.ndarray, seg: Segmentation | None, caption: str) -> Path:
         """Write the frame after action ``index`` beside its segmentation overlay."""

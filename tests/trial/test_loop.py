@@ -32,7 +32,12 @@ def test_run_writes_result_log_and_step_images(tmp_path):
     assert [a["primitive"]["kind"] for a in actions] == backend.kinds()
     assert all(a["outcome"]["status"] == "done" for a in actions)
     assert all("A_CH" in a["metrics_after"] for a in actions)
-    assert any(x["event"] == "tick" for x in lines) and lines[-1]["event"] == "end"
+    assert lines[-1]["event"] == "end"
+    ticks = [x for x in lines if x["event"] == "tick"]
+    # Tick 1 looks for an initial opening; the memory Sequences never tick that check again,
+    # so no later snapshot lists it as visited (though it is still SUCCESS).
+    assert "Initial opening?" in ticks[0]["visited"]
+    assert len(ticks) > 1 and all("Initial opening?" not in t["visited"] for t in ticks[1:])
     steps = tmp_path / "steps"
     assert (steps / "initial.png").exists() and (steps / "initial_labels.png").exists()
     assert len([p for p in steps.glob("0*.png") if not p.stem.endswith("_labels")]) == 7

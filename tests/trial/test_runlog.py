@@ -1,0 +1,59 @@
+"""RunLog: tick snapshots of what each tick visited."""
+
+import json
+
+import py_trees
+from py_trees.common import Status
+
+from autobag_bt.trial.runlog import RunLog
+
+
+def _ticks(path):
+    lines = [json.loads(x) for x in (path / "log.jsonl").read_text().splitlines()]
+    return [x for x in lines if x["event"] == "tick"]
+
+
+def _memory_sequence(running_ticks: int) -> py_trees.trees.BehaviourTree:
+    first = py_trees.behaviours.Success(name="First")
+    second = py_trees.behaviours.TickCounter(name="Second", duration=running_ticks, completion_status=Status.SUCCESS)
+    return py_trees.trees.BehaviourTree(py_trees.composites.Sequence("Seq", memory=True, children=[first, second]))
+
+
+def test_a_memory_sequence_child_finished_earlier_is_not_logged_as_visited(tmp_path):
+    tree = _memory_sequence(running_ticks=3)
+    log = RunLog(tmp_path, images=False)
+    log.follow(tree)
+    for _ in range(4):
+        tree.tick()
+        log.tick(tree)
+    log.close()
+    ticks = _ticks(tmp_path)
+    # Tick 1 visits both children; from tick 2 on the memory Sequence resumes at Second.
+    assert ticks[0] == {**ticks[0], "tick": 1, "tip": "Second"}
+    assert ticks[0]["visited"] == {"Seq": "RUNNING", "First": "SUCCESS", "Second": "RUNNING"}
+    assert ticks[1]["tick"] == 2 and ticks[1]["visited"] == {"Seq": "RUNNING", "Second": "RUNNING"}
+    # Tick 3 visits the same as tick 2: not logged. Tick 4 ends the sequence.
+    assert [t["tick"] for t in ticks] == [1, 2, 4]
+    assert ticks[2]["visited"] == {"Seq": "SUCCESS", "Second": "SUCCESS"}
+
+
+def test_a_tick_is_logged_once_and_nodes_read_parents_first(tmp_path):
+    tree = _memory_sequence(running_ticks=1)
+    log = RunLog(tmp_path, images=False)
+    log.follow(tree)
+    tree.tick()
+    log.tick(tree)
+    log.tick(tree)  # e.g. the final flush after the tree was halted: no tick ran since
+    log.close()
+    ticks = _ticks(tmp_path)
+    assert len(ticks) == 1
+    assert list(ticks[0]["visited"]) == ["Seq", "First", "Second"]
+
+
+def test_a_log_that_does_not_follow_the_tree_logs_no_ticks(tmp_path):
+    tree = _memory_sequence(running_ticks=1)
+    log = RunLog(tmp_path, images=False)
+    tree.tick()
+    log.tick(tree)
+    log.close()
+    assert _ticks(tmp_path) == []
