@@ -21,24 +21,15 @@ import py_trees
 from py_trees.common import Status
 
 from autobag_bt.perception.metrics import BagMetrics
+from autobag_bt.perception.segmentation import Segmentation
+from autobag_bt.robot.backend import Observation
 from autobag_bt.robot.capabilities import MotionSource
 from autobag_bt.robot.executor import ActionRecord
 from autobag_bt.tree.context import Context
 from autobag_bt.tree.display import dot_graph
 from autobag_bt.trial.judge import Judge
 from autobag_bt.trial.result import RunResult, RunStatus
-from autobag_bt.trial.runlog import RunLog
-
-
-def _metrics_fields(m: BagMetrics) -> dict[str, Any]:
-    return {
-        "S": m.area_ratio,
-        "A_CH": m.hull_area_ratio,
-        "E_CH": m.elongation,
-        "valid": m.valid,
-        "opening_centre": m.opening_centre,
-        "handle_pixels": m.handle_pixels,
-    }
+from autobag_bt.trial.runlog import INTERRUPTED, RunLog
 
 
 def _safely(step: Callable[[], object]) -> None:
@@ -101,7 +92,6 @@ class TrialLoop:
         self.judge = judge
         if judge is not None:
             context.executor.on_end.append(judge.on_action)
-        self._logged = 0
         self._last_line = ""
         if log is not None:
             log.follow(self.tree)
@@ -117,7 +107,7 @@ class TrialLoop:
         """
         t0 = time.time()
         status, message = RunStatus.ERROR, "did not start"
-        restore = sigterm_as_keyboard_interrupt()
+        restore = sigterm_as_keyboard_interrupt()  # until the clean-up is done: a second SIGTERM cuts one step
         try:
             self.tree.setup(timeout=15.0, context=self.context)
             if self.log is not None:
@@ -131,15 +121,17 @@ class TrialLoop:
             status, message = RunStatus.ERROR, f"{type(e).__name__}: {e}"
             raise
         finally:
-            restore()
-            _safely(self._halt)
-            _safely(self._log_last_frame)
-            result = self._result(status, message, time.time() - t0, extra)
-            if self.log is not None:
-                _safely(lambda: self.log.write_json("result.json", result.to_dict()))
-                _safely(lambda: self.log.event("end", **result.to_dict()))
-                _safely(self.log.close)
-            self._print(f"{status.value}: {message}", final=True)
+            try:
+                _safely(self._halt)
+                _safely(self._log_last_frame)
+                result = self._result(status, message, time.time() - t0, extra)
+                if self.log is not None:
+                    _safely(lambda: self.log.write_json("result.json", result.to_dict()))
+                    _safely(lambda: self.log.event("end", **result.to_dict()))
+                    _safely(self.log.close)
+                self._print(f"{status.value}: {message}", final=True)
+            finally:
+                restore()
         return result
 
     def _loop(self, t0: float) -> tuple[RunStatus, str]:
@@ -174,19 +166,38 @@ class TrialLoop:
                 active.wait(timeout=10.0)
 
     def _log_last_frame(self) -> None:
-        """Log what is still unlogged against a final frame (the state after the last action)."""
-        if self.context.executor.active is None:
-            self.context.invalidate()
-            self.context.observation()  # on_frame logs the finished actions
-        self._after_tick()
+        """Log every action not yet logged, against a final frame (the state after the last action).
+
+        Actions whose logging an interrupt cut short before their event was written are
+        logged here; so are actions with no frame to show (the camera failed) and, with
+        a null outcome, one still running after the halt.
+        """
+        try:
+            if self.context.executor.active is None:
+                self.context.invalidate()
+                self.context.observation()  # on_frame logs the finished actions
+        finally:
+            self._log_finished()  # what on_frame could not (no frame was captured)
+            if self.log is not None:
+                for record in self.context.executor.records:
+                    if not record.ended and not self.log.has_action(record.index):
+                        self.log.action(record, None, None, None, error="still running when the run ended")
+            self._after_tick()
 
     def _log_finished(self, _frame: object = None) -> None:
-        """Log every finished, not yet logged action against the frame just captured."""
-        records = self.context.executor.records
-        while self._logged < len(records) and records[self._logged].ended:
-            record = records[self._logged]
-            self._logged += 1
-            self._log_action(record)
+        """Log every finished action not yet in the log, in order, against the current frame.
+
+        What is logged is what the run log wrote (:meth:`RunLog.has_action`), so an
+        interrupt anywhere in here loses nothing: the next call (at the latest the final
+        one, :meth:`_log_last_frame`) logs what is missing.
+        """
+        if self.log is None:
+            return
+        for record in self.context.executor.records:
+            if not record.ended:
+                break
+            if not self.log.has_action(record.index):
+                self._log_action(record)
 
     def _after_tick(self) -> None:
         if self.log is not None:
@@ -199,39 +210,41 @@ class TrialLoop:
 
     def _log_initial_frame(self) -> None:
         assert self.log is not None
-        obs, seg, m = self.context.observation(), self.context.segmentation(), self.context.metrics()
-        cap = f"initial state  S={m.area_ratio:.2f} A={m.hull_area_ratio:.2f} E={m.elongation:.1f}"
-        self.log.step_image(-1, "initial", obs.rgb, seg, cap)
-        self.log.event("initial", metrics=_metrics_fields(m))
+        self.log.initial(self.context.observation(), self.context.segmentation(), self.context.metrics())
 
     def _log_action(self, record: ActionRecord) -> None:
-        if self.log is None:
-            return
-        fields: dict[str, Any] = record.to_dict()
+        """Hand an ended action to the run log with the frame just captured after it.
+
+        The event is written even when the frame, its metrics or the motion clip cannot
+        be had (the event says why); an interrupt meanwhile goes on once it is written.
+        """
+        assert self.log is not None
+        obs: Observation | None = None
+        seg: Segmentation | None = None
+        m: BagMetrics | None = None
+        motion: list[Any] = []
+        error: str | None = None
+        motion_error: str | None = None
+        interrupt: KeyboardInterrupt | None = None
         try:
             obs = self.context.observation()  # the frame just captured after the action
             seg = self.context.segmentation()
             m = self.context.metrics()
-            fields["metrics_after"] = _metrics_fields(m)
-            backend = self.context.backend
-            motion = backend.motion_frames() if isinstance(backend, MotionSource) else []  # drained either way
-            if self.log.images:
-                if motion:
-                    caption = f"#{record.index} {record.primitive.kind} ({record.node})"
-                    fields["motion_frames"] = self.log.motion(motion, caption)
-                outcome = record.outcome.status.value if record.outcome else "?"
-                cap = (
-                    f"#{record.index} {record.primitive.kind} ({record.node}): {outcome}  "
-                    f"S={m.area_ratio:.2f} A={m.hull_area_ratio:.2f} E={m.elongation:.1f}"
-                )
-                fields["image"] = str(
-                    self.log.step_image(record.index, record.primitive.kind, obs.rgb, seg, cap).relative_to(
-                        self.log.dir
-                    )
-                )
+        except KeyboardInterrupt as e:
+            interrupt, error = e, INTERRUPTED
         except Exception as e:  # the log must not end the trial
-            fields["metrics_error"] = f"{type(e).__name__}: {e}"
-        self.log.event("action", **fields)
+            error = f"{type(e).__name__}: {e}"
+        backend = self.context.backend
+        if isinstance(backend, MotionSource):
+            try:
+                motion = backend.motion_frames()  # drained whether or not the log writes images
+            except KeyboardInterrupt as e:
+                interrupt, motion_error = interrupt or e, INTERRUPTED
+            except Exception as e:  # the log must not end the trial
+                motion_error = f"{type(e).__name__}: {e}"
+        self.log.action(record, obs, seg, m, motion, error=error, motion_error=motion_error)
+        if interrupt is not None:
+            raise interrupt
 
     def _result(self, status: RunStatus, message: str, duration: float, extra: dict[str, Any] | None) -> RunResult:
         records = self.context.executor.records

@@ -6,8 +6,8 @@ Layout of a run directory::
       log.jsonl        one JSON object a line: "start", "initial" (metrics of the first
                        frame), "tick" (the nodes that tick visited and their statuses,
                        only when the visited path or a status changed), "action"
-                       (primitive, parameters, outcome, metrics of the frame after it),
-                       "end" (as result.json)
+                       (primitive, parameters, outcome, metrics of the frame after it,
+                       its step image), "end" (as result.json)
       steps/NNN_<kind>.png   overhead frame | segmentation overlay after each action
                              (initial.png: before the first); NNN_<kind>_labels.png: the
                              class map itself (uint8, 0 background, 1 bag, 2 rim, 3 handle)
@@ -18,14 +18,20 @@ Layout of a run directory::
       result.json      summary (written last, also on Ctrl-C and on errors)
 
 Every line is flushed when written, so a crash or Ctrl-C loses nothing already logged.
+An interrupt (Ctrl-C, or SIGTERM turned into one) that lands while an action is logged
+cuts its motion clip or step image short, never its event: the event is written first
+(saying what was not written), and the interrupt goes on after it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import signal
+import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -33,8 +39,11 @@ import cv2
 import numpy as np
 import py_trees
 
+from autobag_bt.perception.metrics import BagMetrics
 from autobag_bt.perception.overlay import overlay
 from autobag_bt.perception.segmentation import Segmentation
+from autobag_bt.robot.backend import Observation
+from autobag_bt.robot.executor import ActionRecord
 
 
 def jsonable(v: Any) -> Any:
@@ -62,6 +71,60 @@ STEP_HOLD_S = 0.5
 """How long (s of video) each decision frame is shown."""
 
 
+INTERRUPTED = "interrupted (Ctrl-C or SIGTERM)"
+"""Why an image or metric was not written when an interrupt cut it short."""
+
+
+@contextlib.contextmanager
+def interrupts_deferred() -> Iterator[None]:
+    """Hold Ctrl-C and SIGTERM until the block ends, then deliver the first that came.
+
+    For the few statements that must not be cut in two (an event written and marked as
+    written; the video finalised). A signal that arrives meanwhile is raised again once
+    the previous handlers are back, so it has the effect it would have had (a
+    ``KeyboardInterrupt`` under Python's and :func:`~autobag_bt.trial.loop.sigterm_as_keyboard_interrupt`'s
+    handlers). Outside the main thread, where Python never runs signal handlers, and for
+    a signal whose handler was not set from Python, nothing is held.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+
+    def hold(signum: int, _frame: object) -> None:
+        caught.append(signum)
+
+    previous: dict[int, Any] = {}
+    try:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            handler = signal.getsignal(signum)
+            if handler is not None:
+                previous[signum] = handler
+                signal.signal(signum, hold)
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if caught:
+            signal.raise_signal(caught[0])
+
+
+def metrics_fields(m: BagMetrics) -> dict[str, Any]:
+    """The metrics of a frame as the run log writes them."""
+    return {
+        "S": m.area_ratio,
+        "A_CH": m.hull_area_ratio,
+        "E_CH": m.elongation,
+        "valid": m.valid,
+        "opening_centre": m.opening_centre,
+        "handle_pixels": m.handle_pixels,
+    }
+
+
+def _metrics_caption(m: BagMetrics | None) -> str:
+    return "" if m is None else f"S={m.area_ratio:.2f} A={m.hull_area_ratio:.2f} E={m.elongation:.1f}"
+
+
 def _preorder(node: py_trees.behaviour.Behaviour) -> Iterator[py_trees.behaviour.Behaviour]:
     """``node`` and its descendants, each parent before its children (the order a tree reads)."""
     yield node
@@ -86,7 +149,7 @@ class RunLog:
 
     Args:
         out_dir: The run directory (created).
-        images: Write a step image per action.
+        images: Write step images and ``trial.mp4``.
 
     Attributes:
         snapshot: The visitor that records each tick's visited nodes and statuses.
@@ -101,7 +164,9 @@ class RunLog:
         self._log: IO[str] = open(self.dir / "log.jsonl", "w", buffering=1)  # noqa: SIM115 - closed in close()
         self.snapshot = py_trees.visitors.SnapshotVisitor()
         self._tick_logged: int | None = None
+        self._actions: set[int] = set()
         self._video: cv2.VideoWriter | None = None
+        self._video_frames = 0
         self._video_size: tuple[int, int] | None = None
         self.video_fps = VIDEO_FPS
         self._last_panel: np.ndarray | None = None
@@ -133,6 +198,87 @@ class RunLog:
         visited = {n.name: snap.visited[n.id].value for n in _preorder(tree.root) if n.id in snap.visited}
         self.event("tick", tick=tree.count, tip=tip.name if tip else None, visited=visited)
 
+    def initial(self, obs: Observation, seg: Segmentation | None, metrics: BagMetrics) -> None:
+        """Log the first frame: its step image (``steps/initial.png``) and an "initial" event."""
+        if self.images:
+            self.step_image(-1, "initial", obs.rgb, seg, f"initial state  {_metrics_caption(metrics)}")
+        self.event("initial", metrics=metrics_fields(metrics))
+
+    def has_action(self, index: int) -> bool:
+        """Whether the "action" event of action ``index`` is in ``log.jsonl``."""
+        return index in self._actions
+
+    def action(
+        self,
+        record: ActionRecord,
+        obs: Observation | None,
+        seg: Segmentation | None,
+        metrics: BagMetrics | None,
+        motion_frames: Sequence[np.ndarray] = (),
+        *,
+        error: str | None = None,
+        motion_error: str | None = None,
+    ) -> None:
+        """Log a finished action: its motion clip and step image, then its "action" event.
+
+        The event is ``record.to_dict()`` with ``metrics_after`` (the frame after it),
+        ``motion_frames`` (frames of the robot moving put into ``trial.mp4``) and
+        ``image`` (the step image, relative to the run directory). What was not written
+        says why: ``metrics_error``, ``motion_error``, ``image_error`` (``image`` then
+        null). An interrupt in the motion clip cuts the clip, and the step image is still
+        drawn; an interrupt in the step image leaves it out. Either way the event is
+        written, and only then is the interrupt raised again.
+
+        Args:
+            record: The action, ended.
+            obs: The frame after it; ``None`` if none could be captured.
+            seg: Its segmentation (``None``: the overlay shows the frame alone).
+            metrics: Its metrics; ``None`` if they could not be computed.
+            motion_frames: RGB frames of the robot moving during the action, oldest first.
+            error: Why ``obs`` or ``metrics`` is missing (``metrics_error``).
+            motion_error: Why the motion clip could not be had (``motion_error``).
+        """
+        fields: dict[str, Any] = record.to_dict()
+        if metrics is not None:
+            fields["metrics_after"] = metrics_fields(metrics)
+        if error is not None:
+            fields["metrics_error"] = error
+        if motion_error is not None:
+            fields["motion_error"] = motion_error
+        interrupt: KeyboardInterrupt | None = None
+        kind = record.primitive.kind
+        if self.images and motion_frames:
+            before = self._video_frames
+            try:
+                self.motion(motion_frames, f"#{record.index} {kind} ({record.node})")
+            except KeyboardInterrupt as e:
+                interrupt = e
+                written = self._video_frames - before
+                fields["motion_error"] = f"{INTERRUPTED}: {written} of {len(motion_frames)} frames written"
+            except Exception as e:  # the log must not end the trial
+                fields["motion_error"] = f"{type(e).__name__}: {e}"
+            fields["motion_frames"] = self._video_frames - before
+        if self.images:
+            fields["image"] = None
+            if obs is None:
+                fields["image_error"] = f"no frame: {error}"
+            else:
+                outcome = record.outcome.status.value if record.outcome else "?"
+                caption = f"#{record.index} {kind} ({record.node}): {outcome}  {_metrics_caption(metrics)}"
+                try:
+                    path = self.step_image(record.index, kind, obs.rgb, seg, caption)
+                    fields["image"] = str(path.relative_to(self.dir))
+                except KeyboardInterrupt as e:
+                    interrupt = interrupt or e
+                    fields["image_error"] = INTERRUPTED
+                except Exception as e:  # the log must not end the trial
+                    fields["image_error"] = f"{type(e).__name__}: {e}"
+        with interrupts_deferred():
+            self.event("action", **fields)
+            self._actions.add(record.index)
+        if interrupt is not None:
+            raise interrupt
+
     def step_image(self, index: int, kind: str, rgb: np.ndarray, seg: Segmentation | None, caption: str) -> Path:
         """Write the frame after action ``index`` beside its segmentation overlay."""
         panel = np.concatenate([rgb, overlay(rgb, seg)], axis=1)
@@ -150,7 +296,7 @@ class RunLog:
             self._video_frame(bgr)
         return path
 
-    def motion(self, frames: list[np.ndarray], caption: str) -> int:
+    def motion(self, frames: Sequence[np.ndarray], caption: str) -> int:
         """Append frames of the robot moving to ``trial.mp4``.
 
         Each RGB frame fills the left half of the video, beside the segmentation overlay
@@ -169,7 +315,7 @@ class RunLog:
         half = w // 2
         right = self._last_panel[:, half:]
         bar = caption_bar(w, caption)
-        for rgb in frames:
+        for rgb in frames:  # an interrupt may end this early: what was written stays
             left = cv2.resize(np.asarray(rgb, np.uint8), (half, h), interpolation=cv2.INTER_AREA)
             frame = np.concatenate([bar, np.concatenate([left, right], axis=1)], axis=0)
             self._video_frame(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
@@ -185,6 +331,7 @@ class RunLog:
             )
         assert self._video_size is not None
         self._video.write(cv2.resize(bgr, self._video_size, interpolation=cv2.INTER_AREA))
+        self._video_frames += 1
 
     def write_json(self, name: str, data: dict[str, Any]) -> Path:
         """Write a JSON file in the run directory (atomically)."""
@@ -195,9 +342,12 @@ class RunLog:
         return path
 
     def close(self) -> None:
-        """Flush and close the log and the video."""
-        if self._video is not None:
-            self._video.release()
-            self._video = None
-        if not self._log.closed:
-            self._log.close()
+        """Flush and close the log and finalise the video (an interrupt waits until both are done)."""
+        with interrupts_deferred():
+            try:
+                if self._video is not None:
+                    self._video.release()
+                    self._video = None
+            finally:
+                if not self._log.closed:
+                    self._log.close()

@@ -173,6 +173,9 @@ def test_an_error_still_writes_result_json_and_stops_the_robot(tmp_path):
     assert data["status"] == "error" and "camera lost" in data["message"]
     assert backend.stopped >= 1
     assert json.loads((tmp_path / "log.jsonl").read_text().splitlines()[-1])["event"] == "end"
+    (action,) = _every_action_logged(tmp_path)  # the action the camera died after: no frame to show
+    assert action["metrics_error"] == "OSError: camera lost" and action["image"] is None
+    assert "camera lost" in action["image_error"]
 
 
 def test_time_limit_halts_the_run(tmp_path):
@@ -245,3 +248,132 @@ def test_spent_budget_ends_as_gave_up_not_success(tmp_path):
     result = TrialLoop(load_tree(TREE), ctx, period=0.0, out=None).run()
     assert result.status == "gave_up" and result.flags.budget_exhausted is True
     assert result.actions == 15 + 3  # the budget's 15, then Pin-Pull, Pin-Pull, Lift
+
+
+# --- An interrupt (SIGTERM or Ctrl-C) landing anywhere in the logging of an action ---------
+
+
+def _every_action_logged(run_dir):
+    """Check that every action of ``result.json`` is in ``log.jsonl`` once, in order; return the events."""
+    data = json.loads((run_dir / "result.json").read_text())
+    lines = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines()]
+    actions = [x for x in lines if x["event"] == "action"]
+    assert [a["index"] for a in actions] == list(range(data["actions_total"]))
+    assert sum(a["counted"] for a in actions) == data["actions"]
+    assert lines[-1]["event"] == "end"
+    return actions
+
+
+def _video_frames(run_dir):
+    import cv2
+
+    video = cv2.VideoCapture(str(run_dir / "trial.mp4"))
+    assert video.isOpened()  # finalised: a cut MPEG-4 file has no index and does not open
+    n = 0
+    while video.read()[0]:
+        n += 1
+    return n
+
+
+class _InterruptOnce(RunLog):
+    """A run log whose ``method`` raises KeyboardInterrupt once, the first time ``when(*args)`` holds."""
+
+    def __init__(self, out_dir, method, when=lambda *a: True):
+        super().__init__(out_dir)
+        self.cut = False
+        original = getattr(self, method)
+
+        def cut_once(*args, **kwargs):
+            if not self.cut and when(*args):
+                self.cut = True
+                raise KeyboardInterrupt("signal 15")
+            return original(*args, **kwargs)
+
+        setattr(self, method, cut_once)
+
+
+def _run(backend, log):
+    ctx = make_context(backend, threaded=True)
+    result = TrialLoop(load_tree(TREE), ctx, log=log, period=0.001, out=None).run()
+    ctx.executor.close()
+    return result
+
+
+def test_an_interrupt_in_a_step_image_still_logs_the_action(tmp_path):
+    log = _InterruptOnce(tmp_path, "step_image", when=lambda index, *a: index == 0)
+    result = _run(ScriptedBackend(bag_states(), "upward", transitions=OPEN), log)
+    assert log.cut and result.status == "interrupted" and result.actions == 1
+    (rotate,) = _every_action_logged(tmp_path)
+    assert rotate["primitive"]["kind"] == "Rotate" and rotate["outcome"]["status"] == "done"
+    assert "A_CH" in rotate["metrics_after"]
+    assert rotate["image"] is None and rotate["image_error"].startswith("interrupted")
+    assert _video_frames(tmp_path) == round(VIDEO_FPS * STEP_HOLD_S)  # the initial frame only
+
+
+def test_an_interrupt_in_the_action_event_is_caught_up_on_at_the_end(tmp_path):
+    log = _InterruptOnce(tmp_path, "event", when=lambda kind, *a: kind == "action")
+    result = _run(ScriptedBackend(bag_states(), "upward", transitions=OPEN), log)
+    assert log.cut and result.status == "interrupted" and result.actions == 1
+    (rotate,) = _every_action_logged(tmp_path)
+    assert rotate["image"] == "steps/000_Rotate.png" and (tmp_path / rotate["image"]).exists()
+
+
+def test_an_interrupt_in_the_motion_clip_keeps_the_frames_so_far_and_the_step_image(tmp_path):
+    class CutClip(RunLog):
+        cut = False
+
+        def motion(self, frames, caption):
+            if not self.cut:  # SIGTERM lands after the first frame of the first clip
+                self.cut = True
+                super().motion(frames[:1], caption)
+                raise KeyboardInterrupt("signal 15")
+            return super().motion(frames, caption)
+
+    log = CutClip(tmp_path)
+    result = _run(FilmingBackend(bag_states(), "upward", transitions=OPEN), log)
+    assert log.cut and result.status == "interrupted"
+    (rotate,) = _every_action_logged(tmp_path)
+    assert rotate["motion_frames"] == 1
+    assert rotate["motion_error"] == "interrupted (Ctrl-C or SIGTERM): 1 of 3 frames written"
+    assert rotate["image"] == "steps/000_Rotate.png" and (tmp_path / rotate["image"]).exists()
+    hold = round(VIDEO_FPS * STEP_HOLD_S)
+    assert _video_frames(tmp_path) == hold + 1 + hold  # initial, the clip so far, Rotate's step image
+
+
+def test_an_interrupt_while_the_motion_is_fetched_still_logs_the_action(tmp_path):
+    class CutFetch(FilmingBackend):
+        cut = False
+
+        def motion_frames(self):
+            if not self.cut:
+                self.cut = True
+                raise KeyboardInterrupt("signal 15")
+            return super().motion_frames()
+
+    backend = CutFetch(bag_states(), "upward", transitions=OPEN)
+    result = _run(backend, RunLog(tmp_path))
+    assert backend.cut and result.status == "interrupted"
+    (rotate,) = _every_action_logged(tmp_path)
+    assert rotate["motion_error"].startswith("interrupted") and "A_CH" in rotate["metrics_after"]
+    assert rotate["image"] == "steps/000_Rotate.png"
+
+
+def test_sigterm_while_an_action_is_logged_loses_no_action(tmp_path):
+    import os
+
+    class SigtermInImage(RunLog):
+        sent = False
+
+        def step_image(self, index, *args):
+            if index == 1 and not self.sent:  # a real SIGTERM, mid-way through Dilate's image
+                self.sent = True
+                os.kill(os.getpid(), signal.SIGTERM)
+            return super().step_image(index, *args)
+
+    log = SigtermInImage(tmp_path)
+    result = _run(ScriptedBackend(bag_states(), "upward", transitions=OPEN), log)
+    assert log.sent and result.status == "interrupted"
+    actions = _every_action_logged(tmp_path)
+    assert [a["primitive"]["kind"] for a in actions[:2]] == ["Rotate", "Dilate"]
+    assert actions[0]["image"] == "steps/000_Rotate.png"
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the run's handler is gone again

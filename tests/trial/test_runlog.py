@@ -1,11 +1,17 @@
-"""RunLog: tick snapshots of what each tick visited."""
+"""RunLog: tick snapshots of what each tick visited, and interrupts held around a write."""
 
+import _thread
 import json
+import os
+import signal
+import time
 
 import py_trees
+import pytest
 from py_trees.common import Status
 
-from autobag_bt.trial.runlog import RunLog
+from autobag_bt.trial.loop import sigterm_as_keyboard_interrupt
+from autobag_bt.trial.runlog import RunLog, interrupts_deferred
 
 
 def _ticks(path):
@@ -57,3 +63,48 @@ def test_a_log_that_does_not_follow_the_tree_logs_no_ticks(tmp_path):
     log.tick(tree)
     log.close()
     assert _ticks(tmp_path) == []
+
+
+@pytest.fixture
+def sigterm_raises():
+    restore = sigterm_as_keyboard_interrupt()
+    yield
+    restore()
+
+
+def _wait_for_signals():
+    """Give Python a few bytecodes (and the kernel a moment) to run pending handlers."""
+    for _ in range(50):
+        time.sleep(0.001)
+
+
+def test_interrupts_deferred_holds_sigterm_until_the_block_ends(sigterm_raises):
+    handler = signal.getsignal(signal.SIGTERM)
+    reached = False
+    with pytest.raises(KeyboardInterrupt), interrupts_deferred():
+        os.kill(os.getpid(), signal.SIGTERM)
+        _wait_for_signals()
+        reached = True  # the whole block ran
+    assert reached
+    assert signal.getsignal(signal.SIGTERM) is handler
+
+
+def test_interrupts_deferred_holds_ctrl_c(sigterm_raises):
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        reached = False
+        with pytest.raises(KeyboardInterrupt), interrupts_deferred():
+            _thread.interrupt_main()
+            _wait_for_signals()
+            reached = True
+        assert reached
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def test_interrupts_deferred_raises_nothing_without_a_signal(sigterm_raises):
+    handler = signal.getsignal(signal.SIGTERM)
+    with interrupts_deferred():
+        pass
+    assert signal.getsignal(signal.SIGTERM) is handler
