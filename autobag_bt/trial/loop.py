@@ -46,12 +46,20 @@ def _safely(step: Callable[[], object]) -> None:
         print("autobag-bt: Ctrl-C again: a clean-up step cut short, the result is still written", file=sys.stderr)
 
 
-def sigterm_as_keyboard_interrupt() -> Callable[[], None]:
-    """Treat SIGTERM like Ctrl-C while a run is in progress; return the undo."""
+def sigterm_as_keyboard_interrupt(seen: threading.Event | None = None) -> Callable[[], None]:
+    """Treat SIGTERM like Ctrl-C while a run is in progress; return the undo.
+
+    Args:
+        seen: Set when SIGTERM arrives. Python ignores (only prints) an exception raised
+            in a finaliser or a weakref callback, so a signal whose handler runs there is
+            lost as an exception; a loop that checks ``seen`` does not lose it.
+    """
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
 
     def handler(signum: int, frame: object) -> None:
+        if seen is not None:
+            seen.set()
         raise KeyboardInterrupt(f"signal {signum}")
 
     previous = signal.signal(signal.SIGTERM, handler)
@@ -107,14 +115,15 @@ class TrialLoop:
         """
         t0 = time.time()
         status, message = RunStatus.ERROR, "did not start"
-        restore = sigterm_as_keyboard_interrupt()  # until the clean-up is done: a second SIGTERM cuts one step
+        terminated = threading.Event()
+        restore = sigterm_as_keyboard_interrupt(terminated)  # until the clean-up is done: a second cuts one step
         try:
             self.tree.setup(timeout=15.0, context=self.context)
             if self.log is not None:
                 self.log.event("start", **(extra or {}))
                 (self.log.dir / "tree.dot").write_text(dot_graph(self.tree.root).to_string())
                 self._log_initial_frame()
-            status, message = self._loop(t0)
+            status, message = self._loop(t0, terminated)
         except KeyboardInterrupt:
             status, message = RunStatus.INTERRUPTED, "Ctrl-C or SIGTERM: tree halted, robot stopped"
         except BaseException as e:
@@ -134,10 +143,12 @@ class TrialLoop:
                 restore()
         return result
 
-    def _loop(self, t0: float) -> tuple[RunStatus, str]:
+    def _loop(self, t0: float, terminated: threading.Event) -> tuple[RunStatus, str]:
         while True:
             self.tree.tick()
             self._after_tick()
+            if terminated.is_set():  # its KeyboardInterrupt was raised where Python ignores exceptions
+                raise KeyboardInterrupt("SIGTERM")
             root_status = self.tree.root.status
             if root_status == Status.SUCCESS:
                 gave_up = self.context.flags.gave_up

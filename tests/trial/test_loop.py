@@ -377,3 +377,22 @@ def test_sigterm_while_an_action_is_logged_loses_no_action(tmp_path):
     assert [a["primitive"]["kind"] for a in actions[:2]] == ["Rotate", "Dilate"]
     assert actions[0]["image"] == "steps/000_Rotate.png"
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the run's handler is gone again
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_sigterm_whose_exception_python_ignored_still_ends_the_run(tmp_path):
+    class Finaliser:
+        def __del__(self):  # SIGTERM handled in a finaliser: Python only prints the KeyboardInterrupt
+            signal.raise_signal(signal.SIGTERM)
+
+    class SigtermInFinaliser(ScriptedBackend):
+        def observe(self, **kw):
+            if len(self.executed) == 1 and not hasattr(self, "sent"):
+                self.sent = True
+                Finaliser()  # dropped at once
+            return super().observe(**kw)
+
+    backend = SigtermInFinaliser(bag_states(), "upward", transitions=OPEN)
+    result = _run(backend, RunLog(tmp_path))
+    assert backend.sent and result.status == "interrupted" and result.ticks == 1  # not run to its end
+    _every_action_logged(tmp_path)
