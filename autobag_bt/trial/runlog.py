@@ -326,9 +326,10 @@ class RunLog:
         if self._video is None:
             h, w = bgr.shape[:2]
             self._video_size = (w - w % 2, h - h % 2)  # even sizes for MPEG-4
-            self._video = cv2.VideoWriter(
-                str(self.dir / "trial.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), self.video_fps, self._video_size
-            )
+            with interrupts_deferred():  # a writer made is a writer kept (and released by close)
+                self._video = cv2.VideoWriter(
+                    str(self.dir / "trial.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), self.video_fps, self._video_size
+                )
         assert self._video_size is not None
         self._video.write(cv2.resize(bgr, self._video_size, interpolation=cv2.INTER_AREA))
         self._video_frames += 1
@@ -342,12 +343,17 @@ class RunLog:
         return path
 
     def close(self) -> None:
-        """Flush and close the log and finalise the video (an interrupt waits until both are done)."""
+        """Flush and close the log and finalise the video (an interrupt waits until both are done).
+
+        A video that an interrupt left without a frame is removed: no player opens it.
+        """
         with interrupts_deferred():
             try:
                 if self._video is not None:
                     self._video.release()
                     self._video = None
+                    if self._video_frames == 0:
+                        (self.dir / "trial.mp4").unlink(missing_ok=True)
             finally:
                 if not self._log.closed:
                     self._log.close()

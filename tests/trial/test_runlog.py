@@ -6,10 +6,12 @@ import os
 import signal
 import time
 
+import numpy as np
 import py_trees
 import pytest
 from py_trees.common import Status
 
+from autobag_bt.trial import runlog
 from autobag_bt.trial.loop import sigterm_as_keyboard_interrupt
 from autobag_bt.trial.runlog import RunLog, interrupts_deferred
 
@@ -108,3 +110,26 @@ def test_interrupts_deferred_raises_nothing_without_a_signal(sigterm_raises):
     with interrupts_deferred():
         pass
     assert signal.getsignal(signal.SIGTERM) is handler
+
+
+def test_a_video_an_interrupt_left_without_a_frame_is_removed(tmp_path, monkeypatch):
+    real = runlog.cv2.VideoWriter
+
+    class CutBeforeTheFirstFrame:
+        def __init__(self, *args):
+            self.writer = real(*args)  # the file exists from here on
+
+        def write(self, frame):
+            raise KeyboardInterrupt("signal 15")
+
+        def release(self):
+            self.writer.release()
+
+    monkeypatch.setattr(runlog.cv2, "VideoWriter", CutBeforeTheFirstFrame)
+    log = RunLog(tmp_path)
+    rgb = np.zeros((64, 64, 3), np.uint8)
+    with pytest.raises(KeyboardInterrupt):
+        log.step_image(-1, "initial", rgb, None, "initial state")
+    log.close()
+    assert (tmp_path / "steps" / "initial.png").exists()
+    assert not (tmp_path / "trial.mp4").exists()  # not a 257-byte file that no player opens
