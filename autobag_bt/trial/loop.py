@@ -133,7 +133,10 @@ class TrialLoop:
             try:
                 _safely(self._halt)
                 _safely(self._log_last_frame)
-                result = self._result(status, message, time.time() - t0, extra)
+                try:
+                    result = self._result(status, message, time.time() - t0, extra)
+                except KeyboardInterrupt:  # a second Ctrl-C while the verdict is drawn up: it is still written
+                    result = self._result(status, message, time.time() - t0, extra)
                 if self.log is not None:
                     _safely(lambda: self.log.write_json("result.json", result.to_dict()))
                     _safely(lambda: self.log.event("end", **result.to_dict()))

@@ -116,6 +116,7 @@ def metrics_fields(m: BagMetrics) -> dict[str, Any]:
         "A_CH": m.hull_area_ratio,
         "E_CH": m.elongation,
         "valid": m.valid,
+        "reason": m.reason,
         "opening_centre": m.opening_centre,
         "handle_pixels": m.handle_pixels,
     }

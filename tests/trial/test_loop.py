@@ -240,6 +240,25 @@ def test_a_second_ctrl_c_during_clean_up_still_leaves_a_result(tmp_path, capsys)
     assert "Ctrl-C again" in capsys.readouterr().err
 
 
+def test_a_second_ctrl_c_while_the_verdict_is_drawn_up_still_leaves_a_judged_result(tmp_path):
+    class OnceInterruptedJudge(Judge):
+        calls = 0
+
+        def verdict(self, flags, *, ended=True):
+            self.calls += 1
+            if self.calls == 1:
+                raise KeyboardInterrupt
+            return super().verdict(flags, ended=ended)
+
+    backend = _CtrlC(bag_states(), "flat", transitions={"Flip": "sideways", "Shake": "flat"}, placed=0)
+    ctx = make_context(backend)
+    judge = OnceInterruptedJudge(backend, 2)
+    result = TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None, judge=judge).run()
+    ctx.executor.close()
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert judge.calls == 2 and result.status == "interrupted" == data["status"] and data["open_bag"] is False
+
+
 def test_spent_budget_ends_as_gave_up_not_success(tmp_path):
     backend = ScriptedBackend(
         bag_states(), "flat", transitions={"Shake": "flat", "Compress": "flat", "Flip": "sideways"}
