@@ -49,25 +49,25 @@ from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
+import cv2
+import numpy as np
 
-from autobag_bt.params import PAPER  # noqa: E402
-from autobag_bt.perception.metrics import BagMetrics, compute_metrics  # noqa: E402
-from autobag_bt.perception.segmentation import (  # noqa: E402
+from autobag_bt.params import PAPER
+from autobag_bt.perception.metrics import BagMetrics, compute_metrics
+from autobag_bt.perception.segmentation import (
     SegClass,
     Segmentation,
-    grasping,  # noqa: E402
+    grasping,
 )
-from autobag_bt.primitives import Dilate, InsertObjects, Pixel, Rotate  # noqa: E402
-from autobag_bt.robot.backend import OutcomeStatus  # noqa: E402
-from autobag_bt.robot.executor import PrimitiveExecutor  # noqa: E402
+from autobag_bt.primitives import Dilate, InsertObjects, Pixel, Rotate
+from autobag_bt.robot.backend import OutcomeStatus
+from autobag_bt.robot.executor import PrimitiveExecutor
 from autobag_bt.robot.registry import load_backend
-from sim.backend import MujocoBackend  # noqa: E402
+from sim.backend import MujocoBackend
 from sim.episode.reset import TierMismatchError
-from sim.physics.geometry import project, rim_hull_px  # noqa: E402
-from sim.physics.scene import OBJECT_RADIUS  # noqa: E402
-from sim.skills.base import SkillContext  # noqa: E402
+from sim.physics.geometry import project, rim_hull_px
+from sim.physics.scene import OBJECT_RADIUS
+from sim.skills.base import SkillContext
 
 STANDING = 0.6
 """The bag stands while its rim ring's mean height is above this fraction of its body height."""
@@ -363,7 +363,7 @@ def _summary(recs: list[dict[str, Any]]) -> str:
     )
 
 
-def _in_range(kind: type, low: float, high: float):  # noqa: ANN202
+def _in_range(kind: type, low: float, high: float):
     def parse(text: str) -> Any:
         value = kind(text)
         if not low <= value <= high:

@@ -17,11 +17,11 @@ from collections.abc import Callable
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv  # noqa: E402
-from sim.physics.scene import build_scene  # noqa: E402
-from sim.render.overhead import SceneRenderer  # noqa: E402
+from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv
+from sim.physics.scene import build_scene
+from sim.render.overhead import SceneRenderer
 
 
 def timed(fn: Callable[[], object], repeats: int) -> tuple[float, float]:

@@ -18,15 +18,15 @@ import time
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from autobag_bt.params import PAPER  # noqa: E402
-from autobag_bt.primitives import Arm  # noqa: E402
-from autobag_bt.robot.backend import CancelToken  # noqa: E402
-from sim.backend import MujocoBackend  # noqa: E402
+from autobag_bt.params import PAPER
+from autobag_bt.primitives import Arm
+from autobag_bt.robot.backend import CancelToken
+from sim.backend import MujocoBackend
 from sim.config import MujocoConfig
-from sim.demo import bag_centre, demo_primitive, hold_handles, opening_axes, opening_pixel  # noqa: E402
-from sim.render.overhead import SceneRenderer  # noqa: E402
+from sim.demo import bag_centre, demo_primitive, hold_handles, opening_axes, opening_pixel
+from sim.render.overhead import SceneRenderer
 
 OPENING = ("Recenter", "Rotate", "Shake", "Fold", "Compress", "Flip")
 """Run on a bag lying sideways (tier 2)."""

@@ -39,7 +39,7 @@ class HeldBackend(ScriptedBackend):
         super().__init__(bag_states(), "crumpled", transitions=LOOP)
         self.release = threading.Event()
 
-    def execute(self, primitive, cancel: CancelToken) -> Outcome:  # noqa: D102
+    def execute(self, primitive, cancel: CancelToken) -> Outcome:
         while not (self.release.is_set() or cancel.cancelled):
             time.sleep(0.0005)
         self.release.clear()

@@ -16,15 +16,15 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
+import cv2
+import numpy as np
 
-from autobag_bt.primitives import Arm  # noqa: E402
-from autobag_bt.robot.backend import CancelToken  # noqa: E402
-from sim.backend import MujocoBackend  # noqa: E402
+from autobag_bt.primitives import Arm
+from autobag_bt.robot.backend import CancelToken
+from sim.backend import MujocoBackend
 from sim.config import MujocoConfig
-from sim.demo import demo_primitive  # noqa: E402
-from sim.render.overhead import SceneRenderer  # noqa: E402
+from sim.demo import demo_primitive
+from sim.render.overhead import SceneRenderer
 
 PLAN: tuple[tuple[str, int, dict], ...] = (
     ("Recenter", 2, {}),

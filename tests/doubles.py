@@ -81,28 +81,28 @@ class ScriptedBackend:
         self._rgb: dict[str, np.ndarray] = {}
 
     @property
-    def workspace(self) -> Workspace:  # noqa: D102
+    def workspace(self) -> Workspace:
         return self._workspace
 
     @property
-    def camera(self) -> CameraModel:  # noqa: D102
+    def camera(self) -> CameraModel:
         return self._camera
 
     @property
-    def calibration(self) -> BagCalibration:  # noqa: D102
+    def calibration(self) -> BagCalibration:
         return self._calibration
 
-    def reset(self, seed: int | None = None) -> Observation:  # noqa: D102
+    def reset(self, seed: int | None = None) -> Observation:
         return self.observe()
 
-    def observe(self, *, uv: bool = False, ground_truth: bool = False) -> Observation:  # noqa: D102
+    def observe(self, *, uv: bool = False, ground_truth: bool = False) -> Observation:
         labels = self.states[self.state]
         if self.state not in self._rgb:
             self._rgb[self.state] = _PALETTE[labels]
         self.frames += 1
         return Observation(rgb=self._rgb[self.state], camera=self._camera, index=self.frames, labels=labels)
 
-    def execute(self, primitive: Primitive, cancel: CancelToken) -> Outcome:  # noqa: D102
+    def execute(self, primitive: Primitive, cancel: CancelToken) -> Outcome:
         self.executed.append(primitive)
         self.started.set()
         if self.block:
@@ -120,15 +120,15 @@ class ScriptedBackend:
                 self.history.append(nxt)
         return Outcome(status, holding=self.holding)
 
-    def home(self) -> Outcome:  # noqa: D102
+    def home(self) -> Outcome:
         self.homed += 1
         self.holding = None if self.holding is None else frozenset()  # home opens the grippers
         return Outcome(OutcomeStatus.DONE, holding=self.holding)
 
-    def stop(self) -> None:  # noqa: D102
+    def stop(self) -> None:
         self.stopped += 1
 
-    def close(self) -> None:  # noqa: D102
+    def close(self) -> None:
         self.stop()
 
     def kinds(self) -> list[str]:
@@ -143,16 +143,16 @@ class TruthBackend(ScriptedBackend):
         super().__init__(*args, **kw)
         self.answers = {"placed": placed, "contained": contained, "lifted": lifted}
 
-    def objects_in_opening(self) -> int:  # noqa: D102
+    def objects_in_opening(self) -> int:
         return self.answers["placed"]
 
-    def objects_in_bag(self) -> int:  # noqa: D102
+    def objects_in_bag(self) -> int:
         return self.answers["contained"]
 
-    def bag_lifted(self) -> bool:  # noqa: D102
+    def bag_lifted(self) -> bool:
         return self.answers["lifted"]
 
-    def bag_in_workspace(self) -> bool:  # noqa: D102
+    def bag_in_workspace(self) -> bool:
         return True
 
 

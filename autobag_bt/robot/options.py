@@ -72,7 +72,7 @@ class OptionInfo:
 def option(
     default: Any = dataclasses.MISSING,
     *,
-    help: str,  # noqa: A002 - the word a reader expects
+    help: str,
     unit: str = "",
     minimum: float | None = None,
     maximum: float | None = None,

@@ -40,7 +40,7 @@ def _safely(step: Callable[[], object]) -> None:
     """
     try:
         step()
-    except Exception as e:  # noqa: BLE001 - clean-up must go on
+    except Exception as e:
         print(f"autobag-bt: clean-up step failed: {type(e).__name__}: {e}", file=sys.stderr)
     except KeyboardInterrupt:
         print("autobag-bt: Ctrl-C again: a clean-up step cut short, the result is still written", file=sys.stderr)

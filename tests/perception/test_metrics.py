@@ -12,7 +12,7 @@ import pytest
 from autobag_bt.params import PAPER, Plausibility
 from autobag_bt.perception.metrics import BagMetrics, compute_metrics, rim_on_bag_fraction
 from autobag_bt.perception.segmentation import SegClass
-from tests import segmentations as S  # noqa: N812
+from tests import segmentations as S
 
 CAL = S.calibration()
 

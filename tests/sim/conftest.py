@@ -4,8 +4,8 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from autobag_bt.robot.backend import CancelToken  # noqa: E402
-from sim.backend import MujocoBackend  # noqa: E402
+from autobag_bt.robot.backend import CancelToken
+from sim.backend import MujocoBackend
 from sim.config import MujocoConfig
 
 

@@ -5,16 +5,16 @@ import re
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import cv2  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import cv2
+import mujoco
+import numpy as np
+import pytest
 
-from autobag_bt.perception.segmentation import SegClass  # noqa: E402
-from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv  # noqa: E402
-from sim.physics.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL  # noqa: E402
-from sim.render.overhead import CLEAN_UV, SceneRenderer, UVStyle, material_class  # noqa: E402
-from tests.sim.demo_scene import bag_assets, demo_scene_xml, load_demo_scene  # noqa: E402
+from autobag_bt.perception.segmentation import SegClass
+from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv
+from sim.physics.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL
+from sim.render.overhead import CLEAN_UV, SceneRenderer, UVStyle, material_class
+from tests.sim.demo_scene import bag_assets, demo_scene_xml, load_demo_scene
 
 pytestmark = pytest.mark.sim
 

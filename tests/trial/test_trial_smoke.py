@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from autobag_bt.cli import main  # noqa: E402
+from autobag_bt.cli import main
 
 pytestmark = pytest.mark.sim
 

@@ -56,7 +56,7 @@ class BagAreaBelow(_FrameCondition):
 class _OpeningCheck(_FrameCondition):
     """A_CH >= min_hull_area and E_CH <= max_elongation (no opening seen: A_CH 0, E_CH inf, fails)."""
 
-    def judge(self, m: BagMetrics) -> tuple[bool, str]:  # noqa: D102
+    def judge(self, m: BagMetrics) -> tuple[bool, str]:
         a_min, e_max = self.get_input("min_hull_area"), self.get_input("max_elongation")
         holds = m.valid and m.hull_area_ratio >= a_min and m.elongation <= e_max
         why = f"A_CH={m.hull_area_ratio:.3f} (>= {a_min}), E_CH={m.elongation:.2f} (<= {e_max})"
