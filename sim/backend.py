@@ -49,9 +49,9 @@ REST_MAX = 3.0
 """Longest wait (simulated s) after a primitive for the bag to come to rest before the next picture."""
 FAULT_RETRY_TIMESTEP_SCALE = 0.5
 """A primitive that faults is run once more from the restored state with every physics step
-(phase steps and the insertion's drop step) scaled by this. Its blow-ups are those of an
-explicit step, not of the motion: repeated from the same state the same fault came back
-every time, and at 5 ms it ran through (docs/sim.md, "Faults and determinism")."""
+(phase steps and the insertion's drop step) scaled by this. The blow-ups are the explicit
+step's, not the motion's: the same motion from the same state faults again at the same
+step and runs through at a finer one (docs/sim.md, "Faults and determinism")."""
 
 
 class MujocoBackend:

@@ -58,20 +58,16 @@ def _run(physics: Physics, duration: float, field: Field | None = None) -> None:
 def _mass_ratio(physics: Physics) -> np.ndarray:
     """``(N, 1)`` each vertex's mass over the mean; all ones with ``mass_lumping="uniform"``.
 
-    The recipes' fields were tuned on vertices of one mass (34 mg). Tier 1's squeeze and
-    tier 2's press push with the forces they were designed with, and only their damping
-    terms are multiplied by this, so that they brake every vertex at the same rate
-    (unscaled they were explicitly unstable on the lightest vertices once masses were
-    lumped by area: 8.7 mg, where the tier-3 lift's 0.02 N s/m at a 10 ms step is
-    c dt / m = 23). Scaled whole, tier 1's rings at reset shrank from 0.62-0.64 to
-    0.31-0.37 and Stage 2 opened 1 of 7.
+    The recipes' fields are written for vertices of one mass, the mean. Tier 1's squeeze
+    and tier 2's press push with their forces as written, and only their damping terms are
+    multiplied by this, so that they brake every vertex at the same rate (a damping written
+    for the mean mass is explicitly unstable on the lightest vertices: ``c dt / m`` far
+    above 2).
 
     Tier 3's hands (the press before it, the lift by a spot, the gather) are multiplied
-    whole by this (:func:`_scaled`): fields of accelerations, every vertex, light rim or
-    heavy wall, moved as every vertex was at one mass. Pushed with the same forces
-    instead, the rim and handle vertices were driven 4x harder and the crumpled bag
-    sprang back upright or sideways: train1's seeds 0-9 found a tier-3 state for 3 of
-    10 (this: 6 of 10).
+    whole by this (:func:`_scaled`): fields of accelerations, which move every vertex,
+    light rim or heavy wall, as they would move one of the mean mass. Why each recipe is
+    scaled as it is: ``docs/sim.md``, "Mass, lumped by area".
     """
     sc = physics.scene
     if sc.mesh.spec.mass_lumping == "uniform":

@@ -107,7 +107,7 @@ def classify(
     """
     c = criteria or TierCriteria()
     if not state.get("on_table", True):
-        # A recipe can throw the bag off the table (a tier-3 drop did): no trial starts so.
+        # A recipe can throw the bag off the table (a tier-3 drop can): no trial starts so.
         return TierReport(0, 0.0, 0, 0, 0.0, 0.0, reason="off the table")
     normal = np.asarray(state["opening_normal"], dtype=float)
     nz = float(normal[2]) if np.linalg.norm(normal) > 0 else 0.0

@@ -276,8 +276,9 @@ class TableFriction:
             # that friction stops the object too: the film under it is held to it by their
             # contact. So it brakes the loaded vertices' common motion (weighted by load) as
             # it would the mass carried, stopping it in relax_time at most, capped at mu
-            # times the load. Braked as the vertices' own mass (before), a bag holding two
-            # bottles was held back by 2 mN and slid on 30 cm after a bottle dropped in.
+            # times the load. Braked as the vertices' own few mg instead, a bag holding
+            # bottles would be held back by millinewtons where Coulomb allows most of a
+            # newton (docs/sim.md, "Solver and contacts").
             f[on, :2] -= self._common_brake(vt, float(load.sum()), gravity, share=load)
         if p.share_weight:
             # The rest of the bag's weight (less what the grippers carry) reaches the table

@@ -1,9 +1,9 @@
 """A two-handle plastic shopping bag ("T-shirt bag") as one triangulated shell.
 
-The mesh is the bag's *rest shape*: the bag standing open, a rectangular tube of front
-and back panels ``A`` wide and side gussets ``D`` deep, closed by a flat ``A x D``
-bottom cap, with two handle loops rising above the side gussets and sealed at their
-tops. The rest shape is open on purpose: MuJoCo's shell bending is measured from the
+The mesh is the bag's *rest shape*: the bag standing open, a tube whose cross-section is
+a stadium of perimeter ``2 * flat_width`` and depth ``gusset_depth``, closed by a flat
+bottom cap (a shallow dome into the bag), with the tube's two rounded sides rising into
+handle loops sealed at their tops. The rest shape is open on purpose: MuJoCo's shell bending is measured from the
 rest configuration, so an open rest shape gives the film the slight "memory" a real
 bag's creases and gussets give it (see ``docs/sim.md``: a bag whose rest shape is flat,
 or whose bottom is a seam line, never stands). The states the trials start from are made
@@ -50,9 +50,9 @@ class BagSpec:
     """Parameters of one bag.
 
     Sizes follow the paper's bags (Physical Experiments: 28-30 cm x 49-54 cm laid flat).
-    Film values are those that stood on this machine (``../shared/notes/mujoco-bag.md``):
-    real LDPE modulus with 2.5x the real thickness, because the bending stiffness of
-    20 um film at a 3-4 cm mesh cannot hold an opening (see ``docs/sim.md``).
+    Film values: the real LDPE modulus with 2.5x the real thickness, because the bending
+    stiffness of 20 um film at a 3-4 cm mesh cannot hold an opening (``docs/sim.md``,
+    "Film model").
 
     Attributes:
         name: Registry name.

@@ -217,7 +217,7 @@ class Controller:
         At rest: no film vertex faster than ``speed`` for ``hold`` seconds in a row. A
         camera sees the bag once it has come to rest, as a robot that waits for the film
         to stop moving would; the fixed waits inside the primitives end long before that
-        (a tier-1 state squeezed and let go moves for about 4 s).
+        (a squeezed bag let go moves on for seconds).
 
         Returns:
             The simulated time waited (s); ``max_time`` (or a step more) if the bag did not

@@ -1,7 +1,7 @@
 """Physics fault detection: NaN, runaway strain, runaway speed, solver warnings.
 
-A flex can blow up without a NaN (``../shared/notes/mujoco-bag.md``: an edge-equality
-bag once exploded silently), so :class:`PhysicsMonitor` checks the film's strain and the
+A flex can blow up without a NaN (its state stays finite while edges stretch far past
+anything physical), so :class:`PhysicsMonitor` checks the film's strain and the
 vertices' speed as well as finiteness, and MuJoCo's own bad-acceleration warning (after
 which MuJoCo resets the state by itself). A violated check raises :class:`PhysicsError`
 where it is detected; the backend turns it into a ``FAULT`` outcome and restores the

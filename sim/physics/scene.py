@@ -5,10 +5,13 @@ model, the data and every index the rest of :mod:`sim` needs (vertex dofs, gripp
 mocap slots, the grasp-constraint pool, object bodies). Frames: the world frame is the
 table frame of :mod:`autobag_bt.robot.workspace`: origin at the table-top centre, z up.
 
-Physics settings (``docs/sim.md``): ``discrete`` integrator with the CG solver (the only
-combination MuJoCo 4 accepts for an elastic flex), a 5 ms step (2 ms while objects fall
-into the bag), flex contacts with a stiff ``solref`` and priority over everything they
-touch so that thin film holds a dropped 60 g object.
+Physics settings (``docs/sim.md``, "Solver and contacts"): the ``discrete`` integrator (the
+only one MuJoCo 4 accepts for an elastic flex) with the Newton solver; a 10 ms step
+(:data:`TIMESTEP`; finer where fingers push the film, :mod:`sim.physics.world`, and while
+an object falls into the bag, :mod:`sim.skills.insertion`); passive flex contacts with the
+table and the film itself (penalty forces outside the solver), and with moving bodies
+solver contacts with a stiff ``solref`` and priority over the objects, so that thin film
+holds a dropped 60 g object (the fingers' priority and softer ``solref`` win over the film's).
 """
 
 from __future__ import annotations

@@ -65,8 +65,8 @@ class Physics:
         self.self_collision = self_collision
         self.scene = build_scene(spec)
         m = self.scene.model
-        # mass_lumping="uniform" keeps the one vertex mass the friction and air models had
-        # before masses were lumped by area (its numbers reproduce); "area", each vertex's own.
+        # mass_lumping="uniform": the friction and air models see one vertex mass, the
+        # flexcomp's even split, as the film itself does; "area": each vertex's own.
         uniform = spec.mass_lumping == "uniform"
         self.vertex_mass: float | np.ndarray = (
             float(m.body_mass[self.scene.vert_body[0]]) if uniform else self.scene.vertex_mass

@@ -27,7 +27,7 @@ holding the bag: the arm model's 6 cm wrist gap and 3 cm to spare."""
 PULL_MIN_TILT = math.radians(45.0)
 """Least angle (rad) of the pulling tool with the table when it tilts away from the held gripper."""
 DROP_TIMESTEP = 2e-3
-"""Physics step (s) while a released object falls into the bag (notes: 5 ms lets it through the film)."""
+"""Physics step (s) while a released object falls into the bag (at 5 ms it passes through the film)."""
 LIFT_SPEED = 0.3
 """Speed (m/s) of Lift."""
 INSERT_SPEED = 0.3
@@ -37,8 +37,9 @@ INSERT_RESIST = 15.0
 
 A held object is driven like the grippers, so film that will not give (a crumpled top
 over the mouth, the walls of a standing bag) is stretched by whatever force the descent
-needs; the walls then buckle and the stored energy throws the 10 g bag (tier-1 seed 2:
-37 N, the bag on the floor). Entering an open bag it peaks at 12 N (20 ms low-pass)."""
+needs; the walls then buckle and the stored energy throws the 10 g bag. The limit lies
+above the push of an open bag's film on an entering object (docs/sim.md, "Why insertion
+lets go on resistance")."""
 RESIST_FILTER = 0.02
 """Time constant (s) of the low-pass on the film's push on a lowered object."""
 
@@ -46,9 +47,9 @@ RESIST_FILTER = 0.02
 def _pull_frame(ctx: SkillContext, pull_xy: np.ndarray, holder: Gripper | None) -> np.ndarray:
     """Tool frame of Pin-Pull's grasp: top down, or tilted away from a gripper that holds the bag close by.
 
-    After the first Pin-Pull a folded mouth can leave the second handle ~5 cm from the
-    held one (tier-1 seed 9, real-film handles): top down, the descending wrist would pass
-    within the arm model's wrist gap of the holding gripper's and the pull is refused.
+    After the first Pin-Pull a folded mouth can leave the second handle a few cm from the
+    held one: top down, the descending wrist would pass within the arm model's wrist gap
+    of the holding gripper's and the pull is refused.
     Tilting the tool away from it moves the wrist out by ``WRIST_OFFSET * cos(tilt)``:
     :data:`PULL_CLEARANCE` from the held wrist, or 7 cm beyond the pull point at the
     least tilt (:data:`PULL_MIN_TILT`) where that is not enough (a pull point within 2 cm).

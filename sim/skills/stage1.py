@@ -92,9 +92,9 @@ def compress(ctx: SkillContext, p: Compress) -> None:
     g = ctx.grippers[arm]
     rot = g.rot
     dt = ctx.scene.model.opt.timestep
-    # The weight the wrist carries, not the ties' net pull: that stayed at 0.1-0.2 N from
-    # the film crumpling under the grasp, so a bag already on the table was pressed on
-    # until the pinch slipped (12 N).
+    # The weight the wrist carries, not the ties' net pull: the film crumpling under the
+    # grasp keeps that pull up (0.1-0.2 N) after the bag meets the table, so a press
+    # stopped by it goes on until the pinch slips (12 N).
     contacts = []
     for _ in range(p.repetitions):
         ctx.ctl.move({arm: (np.array([xy[0], xy[1], p.lift_height]), rot)}, speed=COMPRESS_SPEED)
