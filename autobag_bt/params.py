@@ -61,21 +61,21 @@ class Plausibility:
     leaf fails on it. Frames with no bag pixel at all are not judged: they show no bag.
 
     Attributes:
-        min_area_ratio: Smallest S of a bag. Not in the paper; 0.02: compressed
-            simulated bags (tier 3) measure S 0.4 or more, and at 160 x 120 px 0.02 is
-            about 65 px, a blob no bag shrinks to (a single stray pixel is S 0.0003).
+        min_area_ratio: Smallest S of a bag. Not in the paper; 0.02: a fiftieth of the
+            laid-flat area (about 65 px at 160 x 120), far below a crumpled bag and far
+            above a stray pixel.
         max_area_ratio: Largest S. Not in the paper; 2.0: a bag on the table covers at
             most its laid-flat area (S about 1), so twice that leaves room for a
             calibration that underestimates the flat area by half; a frame full of bag
             pixels measures 4 to 7.
         max_hull_area_ratio: Largest A_CH. Not in the paper; 2.0: A_CH is 1 for the
-            widest opening by definition, and simulated trials reach 1.07 (a lifted
-            bag's rim, nearer the camera); twice that leaves room for a hand-opened
-            calibration that fell short of the widest opening.
+            widest opening by definition, a little more for a lifted bag's rim (nearer
+            the camera); twice that leaves room for a hand-opened calibration that fell
+            short of the widest opening.
         min_rim_on_bag: Smallest fraction of rim pixels that lie in rim regions touching
             the rest of the bag (an 8-connected region of rim pixels with a bag or handle
             pixel beside it). Not in the paper; 0.5, "mostly": a rim is the bag's edge and
-            borders its walls or inside, and in simulated frames every rim region does.
+            borders its walls or inside.
 
     """
 
