@@ -35,7 +35,8 @@ def _stretch(scene, factor: float) -> None:
 
 def test_the_check_schedule_restarts_at_a_rebase(scene):
     # A torn state is seen on the same step after a rebase whatever ran before: otherwise a
-    # backend reused across seeds faults where a fresh one does not (session 10's seed 7).
+    # backend reused across seeds faults where a fresh one does not
+    # (docs/notes/2026-12-13-10-insertion-measured-folded-rings.md).
     limits = MonitorLimits(every=10)
     _stretch(scene, 1.0)
     fresh, used = PhysicsMonitor(scene, limits), PhysicsMonitor(scene, limits)

@@ -211,7 +211,7 @@ def test_flat_handles_let_the_object_into_the_open_bag_and_it_stays_in_when_lift
 def test_a_bag_holding_a_bottle_shoved_sideways_stops_as_coulomb_says():
     # The bottle's weight presses the film under it onto the table. Braked as if that film
     # carried only its own few mg, a bag holding two bottles slid 30 cm after the second
-    # dropped in (tier-1 seed 1, docs/evaluation.md sixteenth).
+    # dropped in (docs/notes/2026-12-13-16-bottle-weight-brakes-film.md).
     backend = MujocoBackend(MujocoConfig(bag="train1", handle_profile="flat"))  # flat handles: the bottle goes in
     try:
         run(backend, _held_open_insertion(backend))
