@@ -11,6 +11,7 @@ import pytest
 from autobag_bt.tree.loader import load_tree
 from autobag_bt.trial.judge import Judge
 from autobag_bt.trial.loop import TrialLoop
+from autobag_bt.trial.rundir import RUN_ENTRIES
 from autobag_bt.trial.runlog import STEP_HOLD_S, VIDEO_FPS, RunLog
 from tests.doubles import ScriptedBackend, TruthBackend, bag_states, make_context
 
@@ -51,6 +52,8 @@ def test_run_writes_result_log_and_step_images(tmp_path):
     video = cv2.VideoCapture(str(tmp_path / "trial.mp4"))
     hold = round(VIDEO_FPS * STEP_HOLD_S)
     assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 8 * hold  # initial state + one per action, each held
+    # --overwrite deletes exactly what a run writes: it must know every entry.
+    assert {p.name for p in tmp_path.iterdir()} <= RUN_ENTRIES
 
 
 class FilmingBackend(ScriptedBackend):
