@@ -11,8 +11,8 @@ Two inconsistencies in the paper are resolved here and recorded in ``docs/parame
   wrist swing of 0.7 pi (126 deg) a side is outside what a YuMi wrist does at 0.4 Hz,
   so the amplitude is 0.7 rad.
 * Dilate appears twice: d = 12 cm / 0.05 N m in the primitive list and d = 10 cm /
-  0.02 N m for execution (Stage 2). AutoBag uses the execution values; the data
-  collection values are kept as :attr:`DilateParams.data_collection_distance` etc.
+  0.02 N m for execution (Stage 2). AutoBag uses the execution values; the others
+  would apply to data collection, whose policy never dilates, so they are not kept.
 """
 
 from __future__ import annotations
@@ -48,6 +48,52 @@ class Thresholds:
     E2: float = 2.88
     off_centre: float = 0.12
     handle_min_pixels: int = 40
+
+
+@dataclass(frozen=True)
+class Plausibility:
+    """Physical range of one segmented bag: outside it the perception result is not trusted.
+
+    Not in the paper, which trusts every segmentation. A class map outside these limits
+    cannot show one bag seen from above (an all-rim map, noise, a stray pixel), so
+    :func:`~autobag_bt.perception.metrics.compute_metrics` marks it invalid
+    (``plausible`` and ``valid`` false, ``reason`` saying which limit) and every condition
+    leaf fails on it. Frames with no bag pixel at all are not judged: they show no bag.
+
+    Attributes:
+        min_area_ratio: Smallest S of a bag. Not in the paper; 0.02: a fiftieth of the
+            laid-flat area (about 65 px at 160 x 120), far below a crumpled bag and far
+            above a stray pixel.
+        max_area_ratio: Largest S. Not in the paper; 2.0: a bag on the table covers at
+            most its laid-flat area (S about 1), so twice that leaves room for a
+            calibration that underestimates the flat area by half; a frame full of bag
+            pixels measures 4 to 7.
+        max_hull_area_ratio: Largest A_CH. Not in the paper; 2.0: A_CH is 1 for the
+            widest opening by definition, a little more for a lifted bag's rim (nearer
+            the camera); twice that leaves room for a hand-opened calibration that fell
+            short of the widest opening.
+        min_rim_on_bag: Smallest fraction of rim pixels that lie in rim regions touching
+            the rest of the bag (an 8-connected region of rim pixels with a bag or handle
+            pixel beside it). Not in the paper; 0.5, "mostly": a rim is the bag's edge and
+            borders its walls or inside.
+
+    """
+
+    min_area_ratio: float = 0.02
+    max_area_ratio: float = 2.0
+    max_hull_area_ratio: float = 2.0
+    min_rim_on_bag: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.min_area_ratio < self.max_area_ratio:
+            raise ValueError(
+                f"Plausibility: min_area_ratio {self.min_area_ratio} must be at least 0 and below "
+                f"max_area_ratio {self.max_area_ratio}"
+            )
+        if not self.max_hull_area_ratio > 0.0:
+            raise ValueError(f"Plausibility: max_hull_area_ratio {self.max_hull_area_ratio} must be above 0")
+        if not 0.0 <= self.min_rim_on_bag <= 1.0:
+            raise ValueError(f"Plausibility: min_rim_on_bag {self.min_rim_on_bag} must be in [0, 1]")
 
 
 @dataclass(frozen=True)
@@ -157,8 +203,6 @@ class DilateParams:
         torque_limit: Stop when the wrist torque reaches this (N m).
         offset: Offset (m) of each gripper from the opening centre, to avoid collision
             ("0.02 cm" in the paper, which at YuMi finger sizes can only be 2 cm).
-        data_collection_distance: d used during data collection (12 cm).
-        data_collection_torque_limit: Torque limit during data collection (0.05 N m).
 
     """
 
@@ -167,8 +211,6 @@ class DilateParams:
     distance: float = 0.10
     torque_limit: float = 0.02
     offset: float = 0.02
-    data_collection_distance: float = 0.12
-    data_collection_torque_limit: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -232,6 +274,7 @@ class Parameters:
     """All paper parameters, grouped by primitive."""
 
     thresholds: Thresholds = field(default_factory=Thresholds)
+    plausibility: Plausibility = field(default_factory=Plausibility)
     recenter: RecenterParams = field(default_factory=RecenterParams)
     rotate: RotateParams = field(default_factory=RotateParams)
     shake: ShakeParams = field(default_factory=ShakeParams)
