@@ -391,7 +391,7 @@ def bag_touches_border(seg: Segmentation, margin_px: int = 0) -> bool:
 
 
 def _need_opening(metrics: BagMetrics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    if metrics.opening_centre is None or metrics.major_axis is None or metrics.minor_axis is None:
+    if not metrics.valid or metrics.opening_centre is None or metrics.major_axis is None or metrics.minor_axis is None:
         raise NoGraspPointError(f"no bag opening to act on ({metrics.reason or 'rim hull has no area'})")
     return np.asarray(metrics.opening_centre), np.asarray(metrics.major_axis), np.asarray(metrics.minor_axis)
 

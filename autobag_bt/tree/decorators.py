@@ -95,6 +95,10 @@ class RecentreGuard(_ContextDecorator):
         if any(b.remaining == 0 for b in budgets_above(self)):
             self.feedback_message = "budget spent: no Recenter for an action that cannot start"
             return
+        m = self.ctx.metrics()
+        if not m.plausible:
+            self.feedback_message = f"no Recenter: perception invalid: {m.reason}"
+            return
         seg = self.ctx.segmentation()
         offset = grasping.bag_offset(seg, self.ctx.camera)
         if offset is None or offset <= self.get_input("max_offset"):

@@ -17,6 +17,9 @@ from autobag_bt.tree.leaves import actions as A
 from tests import segmentations as S
 from tests.doubles import ScriptedBackend, bag_states, make_context
 
+BIG_BAG = S.calibration(max_area_px=30_000.0)
+"""For the 140 x 200 px bags of the table-edge tests: laid flat, a bag covers at least what it covers here."""
+
 
 def run_leaf(leaf, state="flat", states=None, **kw):
     backend = ScriptedBackend(states or bag_states(), state, **kw)
@@ -137,10 +140,10 @@ def test_pin_point_past_the_table_edge_moves_in_within_reach():
     # The frame sees past the table's 70 cm depth: the right handle (the left arm's pin)
     # lies beyond it, out of reach, while the left one (the pull) is within.
     states = {"edge": S.bag_with_handles(handle_centres=((88, 80), (168, 240)), size=(140, 200)).labels}
-    backend = ScriptedBackend(states, "edge")
+    backend = ScriptedBackend(states, "edge", calibration=BIG_BAG)
     reach = backend.workspace.depth / 2 - backend.workspace.margin
     assert abs(backend.camera.pixel_to_table((168, 240))[1]) > reach  # the premise
-    leaf, backend = run_leaf(A.PinPullAction(), "edge", states)
+    leaf, backend = run_leaf(A.PinPullAction(), "edge", states, calibration=BIG_BAG)
     assert leaf.status == Status.SUCCESS
     p = backend.executed[0]
     assert abs(p.pull[0] - 88) <= 2 and abs(p.pull[1] - 80) <= 2
@@ -154,7 +157,7 @@ def test_pull_point_past_the_table_edge_moves_in_within_reach(holding):
     # The left arm's pull (the left handle, at the far edge) lies beyond reach; it is taken
     # in toward the pin (or the bag's centre when the other gripper holds) onto the bag.
     states = {"edge": S.bag_with_handles(handle_centres=((88, 240), (168, 80)), size=(140, 200)).labels}
-    backend = ScriptedBackend(states, "edge")
+    backend = ScriptedBackend(states, "edge", calibration=BIG_BAG)
     backend.holding = holding
     reach = backend.workspace.depth / 2 - backend.workspace.margin
     assert abs(backend.camera.pixel_to_table((88, 240))[1]) > reach  # the premise
@@ -182,10 +185,10 @@ def test_pin_point_with_nothing_in_reach_is_left_out_and_the_pull_goes_alone():
     states = {
         "corner": S.bag_with_handles(handle_centres=((88, 200), (168, 250)), centre=(128, 150), size=(140, 200)).labels
     }
-    backend = ScriptedBackend(states, "corner")
+    backend = ScriptedBackend(states, "corner", calibration=BIG_BAG)
     reach = backend.workspace.depth / 2 - backend.workspace.margin
     assert abs(backend.camera.pixel_to_table((128, 225))[1]) > reach  # the premise: halfway is out
-    leaf, backend = run_leaf(A.PinPullAction(), "corner", states)
+    leaf, backend = run_leaf(A.PinPullAction(), "corner", states, calibration=BIG_BAG)
     assert leaf.status == Status.SUCCESS
     (p,) = backend.executed
     assert p.pin is None and abs(p.pull[0] - 88) <= 2 and abs(p.pull[1] - 200) <= 2

@@ -7,6 +7,8 @@ import pytest
 from py_trees.common import Status
 
 from autobag_bt.params import PAPER, Plausibility
+from autobag_bt.tree.decorators import RecentreGuard
+from autobag_bt.tree.leaves.actions import CompressAction, LiftAction, RecenterAction, ShakeAction
 from autobag_bt.tree.leaves.conditions import BagAreaBelow, BagOffCentre, HandlesVisible, OpeningReady, UpwardOpening
 from autobag_bt.tree.loader import load_tree
 from tests import segmentations as S
@@ -167,6 +169,26 @@ def test_the_tree_does_not_open_insert_and_lift_on_garbage(name):
     assert nodes["Initial opening?"].feedback_message.startswith("perception invalid: ")
     # Stage 1 never took garbage for a small bag (a one-pixel bag drew 15 Shakes to expand)
     assert not [r for r in ctx.executor.records if r.node == "Shake to expand"]
+    # No leaf acts on a frame it cannot trust: only the formal lift moves (no grasp, no Recenter).
+    assert set(backend.kinds()) <= {"Lift"}
+
+
+@pytest.mark.parametrize("name", sorted(GARBAGE))
+def test_an_action_or_the_guard_sends_nothing_on_an_implausible_frame(name):
+    states = {"garbage": GARBAGE[name]().labels}
+    for leaf in (ShakeAction(), CompressAction(), RecenterAction(), RecentreGuard(child=ShakeAction())):
+        backend = ScriptedBackend(states, "garbage")
+        leaf.setup(context=make_context(backend))
+        for n in leaf.iterate():
+            n.setup(context=leaf.context)
+        py_trees.tests.tick_tree(leaf, 1, 1, print_snapshot=False)
+        assert leaf.status == Status.FAILURE and backend.kinds() == []
+        assert "perception invalid: implausible segmentation" in " ".join(n.feedback_message for n in leaf.iterate())
+    lift = LiftAction()  # chosen from nothing in the frame: it still runs
+    backend = ScriptedBackend(states, "garbage")
+    lift.setup(context=make_context(backend))
+    py_trees.tests.tick_tree(lift, 1, 1, print_snapshot=False)
+    assert backend.kinds() == ["Lift"]
 
 
 def test_the_context_judges_plausibility_by_its_own_parameters():

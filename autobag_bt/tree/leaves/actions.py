@@ -373,6 +373,8 @@ class InsertNextObjectAction(PrimitiveAction):
 class LiftAction(PrimitiveAction):
     """Lift: raise both grippers (holding the handles after Pin-Pull) to the lift height."""
 
+    reads_perception = False
+
     INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {"height": _height(P.lift.height, "Final height.")}
 
     def make_primitive(self) -> Primitive:  # noqa: D102

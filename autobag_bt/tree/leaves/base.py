@@ -130,6 +130,10 @@ class PrimitiveAction(ContextLeaf):
     sending.
     """
 
+    reads_perception: ClassVar[bool] = True
+    """Whether the primitive is chosen from the frame. Such a leaf sends nothing on a frame
+    whose segmentation is implausible (:attr:`~autobag_bt.perception.metrics.BagMetrics.plausible`)."""
+
     def __init__(self, name: str = "", **kwargs: Any) -> None:
         super().__init__(name=name, **kwargs)
         self.handle: PrimitiveHandle | None = None
@@ -218,6 +222,11 @@ class PrimitiveAction(ContextLeaf):
         if repeated is not None:
             self.feedback_message = f"not sent again: {repeated}"
             return
+        if self.reads_perception:
+            m = self.ctx.metrics()
+            if not m.plausible:
+                self.feedback_message = f"not started: perception invalid: {m.reason}"
+                return
         try:
             primitive = self._next_primitive()
         except NoGraspPointError as e:
