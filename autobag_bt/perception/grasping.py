@@ -19,7 +19,7 @@ Execution (AutoBag): :func:`shake_point`, :func:`compress_point`, :func:`flip_po
 :func:`dilate_points`, :func:`insertion_targets`, :func:`next_insertion_target`
 (:func:`insertion_offset`), :func:`pin_pull_points`.
 Data collection: :func:`sample_on_bag` (Rotate, Compress), :func:`sample_on_boundary`
-(Shake, Fold), :func:`flip_points`, :func:`bag_centre`, :func:`data_collection_choices`.
+(Shake, Fold), :func:`flip_points`, :func:`bag_centre`.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import numpy as np
 from autobag_bt.params import PAPER
 from autobag_bt.perception.metrics import BagMetrics
 from autobag_bt.perception.segmentation import Segmentation
-from autobag_bt.primitives import Compress, Flip, Fold, Pixel, Rotate, Shake
+from autobag_bt.primitives import Pixel
 from autobag_bt.robot.camera import CameraModel
 
 EDGE_INSET_PX = 3
@@ -364,29 +364,6 @@ def bag_offset(seg: Segmentation, camera: CameraModel) -> float | None:
     return float(np.hypot(*camera.pixel_to_table(c)))
 
 
-def is_off_centre(seg: Segmentation, camera: CameraModel, max_offset_m: float = PAPER.thresholds.off_centre) -> bool:
-    """Whether the bag needs a Recenter: its centroid is over ``max_offset_m`` from the table origin.
-
-    Args:
-        seg: The frame's segmentation.
-        camera: Pixel-to-table mapping.
-        max_offset_m: Largest allowed distance (m).
-
-    Returns:
-        ``True`` if off centre, or if no bag is visible (it has left the view).
-
-    """
-    off = bag_offset(seg, camera)
-    return off is None or off > max_offset_m
-
-
-def bag_touches_border(seg: Segmentation, margin_px: int = 0) -> bool:
-    """Whether any bag pixel lies within ``margin_px`` of the image border (0: on the border row/column)."""
-    b = seg.bag
-    m = margin_px + 1
-    return bool(b[:m].any() or b[-m:].any() or b[:, :m].any() or b[:, -m:].any())
-
-
 # --- execution: Stage 2 and insertion ----------------------------------------------------
 
 
@@ -564,8 +541,7 @@ def first_reachable(
     """The first point from ``start`` toward ``toward`` that ``reachable`` accepts.
 
     Pin-Pull's pin is the bag's far end, which an insertion can push past the table's
-    edge while the pull point stays in reach (tier-1 seed 3: pin 46 cm out, workspace
-    44 cm); pinning the bag a little further in serves the same purpose, and so does
+    edge while the pull point stays in reach; pinning the bag a little further in serves the same purpose, and so does
     pulling a handle a little in from its centre. The walk stops ``max_fraction`` of the
     way, so a pin never comes near the pull.
 
@@ -590,21 +566,3 @@ def first_reachable(
 
 
 # --- data collection policy ------------------------------------------------------------------
-
-_LARGE = (Rotate.kind, Shake.kind, Fold.kind, Compress.kind, Flip.kind)
-_SMALL = (Rotate.kind, Shake.kind, Compress.kind)
-
-
-def data_collection_choices(metrics: BagMetrics, area_threshold: float) -> tuple[str, ...]:
-    """Primitive kinds to sample uniformly from during data collection (Method, policy items 1-2).
-
-    Args:
-        metrics: Metrics of the frame.
-        area_threshold: Threshold on :math:`S` (not given in the paper).
-
-    Returns:
-        ``("Rotate", "Shake", "Fold", "Compress", "Flip")`` when ``S > area_threshold``,
-        else ``("Rotate", "Shake", "Compress")``.
-
-    """
-    return _LARGE if metrics.area_ratio > area_threshold else _SMALL

@@ -164,7 +164,7 @@ class ActionBudget(_ContextDecorator):
 
     Refused primitives cost nothing, so a bag out of reach (pushed off the workspace:
     the paper's failure B) would let the child loop through refusals until its retries
-    ran out (450 refused primitives in one simulated trial). After ``max_refused``
+    ran out. After ``max_refused``
     primitives in a row were refused by the workspace check the child is halted and the
     budget fails, with the context flag :attr:`~autobag_bt.tree.context.TrialFlags.out_of_reach`.
     """

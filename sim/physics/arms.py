@@ -2,11 +2,12 @@
 
 A :class:`Gripper` is a free body that follows a mocap target through a stiff weld (the
 "arm"). It grasps the bag the way a parallel-jaw gripper does: when it closes, the bag
-triangles that pass through the volume between its jaws are found, and each of their
-vertices is tied to the gripper by one ``connect`` constraint of a preallocated pool
-(the recipe of ``../shared/notes/mujoco-bag.md``; a tie holds a vertex where it was
-when the jaws closed). Nothing between the jaws is a missed grasp; film of both layers
-between the jaws is a two-layer grasp, reported as such. A layer whose ties pull
+triangles that pass through the volume between its jaws are found, and of each grasped
+layer the vertices nearest the jaws' centre (:attr:`GripParams.ties_per_layer`) are
+tied to the gripper, each by one ``connect`` constraint of a preallocated pool (a tie
+holds a vertex where it was when the jaws closed; docs/sim.md, "Grippers and
+grasping"). Nothing between the jaws is a missed grasp; film of both layers between the
+jaws is a two-layer grasp, reported as such. A layer whose ties pull
 harder than the jaws can hold slips out (:attr:`GripParams.layer_hold_force`); that is
 how Pin-Pull sheds an extra layer, and how a heavy bag is dropped.
 
@@ -86,9 +87,8 @@ class GripParams:
             centre. A jaw pad (about 2 x 2 cm) is smaller than a mesh cell (3-4 cm), so a
             pinch holds about one vertex of each layer; tying every vertex in the jaw volume
             clamps a patch several cells wide, and the coarse shell then cannot bend next to
-            the jaws: a bag held by its bottom stuck out ~60 deg from vertical instead of
-            hanging (measured: 16 ties, lowest point 0.34 m under a 0.6 m grasp; 1-2 ties,
-            0.10 m, i.e. hanging straight down).
+            the jaws, and a bag held by its bottom sticks out from vertical instead of
+            hanging (docs/sim.md, "Grippers and grasping").
         jaw_depth: Height (m) above the fingertips from which film ends up between the jaws: the
             fingers (4.4 cm) plus the palm sweeping loose film down as the gripper descends.
 

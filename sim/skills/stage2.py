@@ -16,8 +16,8 @@ DILATE_SPEED = 0.05
 """Speed (m/s) of each Dilate finger."""
 DILATE_DEPTH = 0.03
 """How far (m) below the local rim Dilate's fingers go: just under the rim, which is
-what they must spread (8 cm down they spread the walls and the rim stayed as it was:
-a tier-1 bag's A_CH went 0.24 -> 0.30 at 8 cm, 0.24 -> 0.46 at 3 cm)."""
+what they must spread (deeper they spread the walls and leave the rim as it was;
+docs/sim.md, "Primitives")."""
 DILATE_EASE = 0.01
 """How far (m) Dilate's fingers move back toward the centre before they are withdrawn (at
 most as far as they spread: the two must stay apart)."""

@@ -12,10 +12,9 @@ from autobag_bt.params import PAPER
 from autobag_bt.perception import grasping as G
 from autobag_bt.perception.metrics import compute_metrics
 from autobag_bt.perception.segmentation import SegClass
-from autobag_bt.primitives import Compress, Flip, Fold, Rotate, Shake
 from autobag_bt.robot.camera import CameraModel
 from autobag_bt.robot.workspace import Workspace
-from tests import segmentations as S  # noqa: N812
+from tests import segmentations as S
 
 CAL = S.calibration()
 W = Workspace()
@@ -260,27 +259,16 @@ def test_bag_centre_of_c_shape_is_nearest_bag_pixel_to_centroid():
     assert math.dist(p, centroid) == pytest.approx(best)
 
 
-# --- off centre, border ----------------------------------------------------------------------------
+# --- off centre ----------------------------------------------------------------------------
 
 
-def test_bag_offset_and_off_centre():
+def test_bag_offset():
     centred = S.flat_bag(size=(60, 50))
     shifted = S.flat_bag(centre=(215, 128), size=(60, 50))
     assert G.bag_offset(centred, CAMERA) < 0.01
     expected = float(np.hypot(*CAMERA.pixel_to_table((215, 128))))
     assert G.bag_offset(shifted, CAMERA) == pytest.approx(expected, abs=1e-3)
-    assert not G.is_off_centre(centred, CAMERA)
-    assert G.is_off_centre(shifted, CAMERA)
-    assert not G.is_off_centre(shifted, CAMERA, max_offset_m=expected + 0.01)
-    assert G.bag_offset(BLANK, CAMERA) is None and G.is_off_centre(BLANK, CAMERA)
-
-
-def test_bag_touches_border():
-    assert not G.bag_touches_border(S.flat_bag())
-    edge = S.flat_bag(centre=(30, 128), size=(60, 40))  # columns 0..60
-    assert G.bag_touches_border(edge)
-    near = S.flat_bag(centre=(35, 128), size=(60, 40))  # columns 5..65
-    assert not G.bag_touches_border(near) and G.bag_touches_border(near, margin_px=5)
+    assert G.bag_offset(BLANK, CAMERA) is None
 
 
 # --- Rotate (Stage 2) ------------------------------------------------------------------------------
@@ -435,15 +423,6 @@ def test_pin_pull_ignores_handles_below_min_pixels():
 
 
 # --- data collection policy ----------------------------------------------------------------------------
-
-
-def test_data_collection_choices_by_area():
-    big = compute_metrics(S.flat_bag(size=(120, 60)), CAL)  # S ~ 0.74
-    small = compute_metrics(S.flat_bag(size=(40, 30)), CAL)  # S ~ 0.13
-    assert G.data_collection_choices(big, 0.5) == (Rotate.kind, Shake.kind, Fold.kind, Compress.kind, Flip.kind)
-    assert G.data_collection_choices(small, 0.5) == (Rotate.kind, Shake.kind, Compress.kind)
-    assert G.data_collection_choices(big, big.area_ratio) == G.data_collection_choices(small, 0.5)  # "exceeds"
-    assert G.data_collection_choices(big, 0.5) == ("Rotate", "Shake", "Fold", "Compress", "Flip")
 
 
 def test_first_reachable_walks_in_to_the_first_accepted_point_or_none():

@@ -239,11 +239,10 @@ class PinPullAction(PrimitiveAction):
     moves in, on the bag and at most halfway, until it is within reach
     (:func:`~autobag_bt.perception.grasping.first_reachable`): the pull point toward the pin point
     (toward the bag's centre when the other gripper holds), then the pin point toward the
-    pull point; a handle's reachable part holds the bag as well as its centre (in the sim
-    an insertion left handles 1-3 cm beyond reach). A pin point with nothing within reach
-    on the way is left out and the pull goes unpinned (the bag in a corner of the table,
-    tier-1 seed 1): a lift without the pin's stretch, where refusing it would end the
-    trial without one. If ``pull_arm`` already holds the bag
+    pull point; a handle's reachable part holds the bag as well as its centre. A pin point
+    with nothing within reach on the way is left out and the pull goes unpinned (the bag
+    in a corner of the table): a lift without the pin's stretch, where refusing it would
+    end the trial without one. If ``pull_arm`` already holds the bag
     (a retried lift whose second pull failed without homing), nothing is sent and the
     leaf succeeds.
     """
@@ -318,8 +317,7 @@ class InsertNextObjectAction(PrimitiveAction):
     The closed-loop form of InsertObjects: the regions are the same (the rim hull cut into
     ``count`` slabs along its major axis), but each object's is cut from the frame seen
     just before it goes in, so it follows the opening when an earlier object has pushed
-    the bag (in the sim a first bottle moved standing tier-1 bags 4-75 cm, and a second
-    aimed from the first frame met the rim). Object ``k`` is the ``k``-th known pose (``k``
+    the bag (docs/metrics.md, "Insert objects"). Object ``k`` is the ``k``-th known pose (``k``
     the objects this leaf has inserted since ``setup``); the first takes region 0 and each
     later one the region farthest from where the earlier ones went in, carried with the
     opening (:func:`~autobag_bt.perception.grasping.next_insertion_target`). A primitive that does
