@@ -1,9 +1,9 @@
-"""Dilate as the tree sends it, on every bag of the set: the fingers start apart by the paper's offset.
+"""Dilate as the tree sends it, on every bag of the set: the fingers start with real margin between them.
 
 The core places Dilate's two points ``PAPER.dilate.offset`` either side of the opening
-centre in table-plane pixels; the fingers go in at the rim's height, nearer the camera.
-On the 54 cm test bag read pixel by pixel along their rays they landed 3.0 cm apart, the
-arms' smallest TCP gap, and every Dilate was a planning error (issue 23, C.11).
+centre in table-plane pixels; the fingers go in at the rim's height, nearer the camera,
+where the perspective narrows that spacing. On the 54 cm test bag the TCPs landed 2.9 cm
+apart, under the arms' 3 cm limit, and every Dilate was a planning error.
 """
 
 import numpy as np
@@ -22,12 +22,13 @@ from sim.backend import MujocoBackend
 from sim.config import MujocoConfig
 from sim.physics.arms import FloatingArms
 from sim.physics.bag import BAGS
+from sim.skills.stage2 import DILATE_CLEARANCE
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
 
 @pytest.mark.parametrize("bag", list(BAGS))
-def test_dilate_from_a_tier1_reset_starts_with_the_offset_between_the_fingers(bag):
+def test_dilate_from_a_tier1_reset_starts_with_real_margin_between_the_fingers(bag):
     b = MujocoBackend(MujocoConfig(bag=bag))
     try:
         b.reset(seed=0, tier=1)
@@ -41,9 +42,10 @@ def test_dilate_from_a_tier1_reset_starts_with_the_offset_between_the_fingers(ba
         assert out is not None and out.status is OutcomeStatus.DONE, (out and out.status, out and out.message)
         assert leaf.status == Status.SUCCESS
         gap = out.data["start_tcp_gap_m"]
-        # The paper's offset each way, measured where the fingers are: 1 cm over the arms' limit.
-        assert gap >= 2 * PAPER.dilate.offset - 1e-3, gap
-        assert gap >= FloatingArms().min_tcp_gap + 0.009, gap
+        # Measured where the fingers are: the arms' limit and the clearance at least, the
+        # pixels' own spacing at the rim (2 x offset narrowed by the perspective) at most.
+        assert gap >= FloatingArms().min_tcp_gap + DILATE_CLEARANCE - 1e-4, gap
+        assert gap <= max(2 * PAPER.dilate.offset, FloatingArms().min_tcp_gap + DILATE_CLEARANCE + 0.01), gap
         assert np.isfinite(out.data["left_moved_m"]) and np.isfinite(out.data["right_moved_m"])
     finally:
         b.close()
