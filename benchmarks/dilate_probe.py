@@ -53,20 +53,17 @@ import cv2
 import numpy as np
 
 from autobag_bt.params import PAPER
+from autobag_bt.perception import grasping
 from autobag_bt.perception.metrics import BagMetrics, compute_metrics
-from autobag_bt.perception.segmentation import (
-    SegClass,
-    Segmentation,
-    grasping,
-)
+from autobag_bt.perception.segmentation import SegClass, Segmentation
 from autobag_bt.primitives import Dilate, InsertObjects, Pixel, Rotate
 from autobag_bt.robot.backend import OutcomeStatus
 from autobag_bt.robot.executor import PrimitiveExecutor
 from autobag_bt.robot.registry import load_backend
 from sim.backend import MujocoBackend
 from sim.episode.reset import TierMismatchError
-from sim.physics.geometry import project, rim_hull_px
-from sim.physics.scene import OBJECT_RADIUS
+from sim.physics.geometry import rim_hull_px
+from sim.physics.scene import OBJECT_RADIUS, project
 from sim.skills.base import SkillContext
 
 STANDING = 0.6
