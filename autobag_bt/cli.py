@@ -82,24 +82,22 @@ def _parse_options(items: list[str]) -> dict[str, str]:
     return _pairs(items, "--option", "KEY=VALUE", _option_value)
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got '{text}'") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} is out of range; valid: an integer >= 0")
-    return value
+def _int_at_least(least: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``least``, refused in words naming the range."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {least}, got '{text}'") from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"{value} is out of range; valid: an integer >= {least}")
+        return value
+
+    return parse
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got '{text}'") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is out of range; valid: an integer >= 1")
-    return value
+_non_negative_int, _positive_int = _int_at_least(0), _int_at_least(1)
 
 
 def _seconds(text: str) -> float:

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import py_trees
+from py_trees.common import Status
 
 from autobag_bt.params import PAPER, Parameters
 from autobag_bt.perception.oracle import OraclePerception
@@ -169,6 +171,17 @@ def make_context(
         params=params,
         rng=np.random.default_rng(seed),
     )
+
+
+def tick_to_end(tree: py_trees.trees.BehaviourTree, ctx: Context, max_ticks: int = 500) -> None:
+    """Tick ``tree`` until its root ends (or ``max_ticks``), waiting for each threaded primitive; close the executor."""
+    for _ in range(max_ticks):
+        tree.tick()
+        if tree.root.status in (Status.SUCCESS, Status.FAILURE):
+            break
+        if ctx.executor.active is not None:
+            ctx.executor.active.wait(1.0)
+    ctx.executor.close()
 
 
 def bag_states() -> dict[str, np.ndarray]:

@@ -601,7 +601,7 @@ def test_a_sweep_directory_with_trials_is_refused_unless_overwrite(tmp_path, cap
     assert json.loads((out / "summary.json").read_text())["expected"] == 1
     (out / "notes.md").write_text("")
     assert main([*args, "--seeds", "1", "--out", str(out), "--overwrite"]) == 2
-    assert "it also holds notes.md" in capsys.readouterr().err and (out / "tier1" / "seed000").exists()
+    assert "the directory also holds notes.md" in capsys.readouterr().err and (out / "tier1" / "seed000").exists()
 
 
 def test_two_runs_started_in_the_same_second_get_their_own_directories(tmp_path, monkeypatch, scripted_backend):

@@ -13,10 +13,9 @@ measures the controller apart from perception.
 
 from __future__ import annotations
 
-import difflib
-from importlib.metadata import entry_points
 from typing import Any
 
+from autobag_bt import plugins
 from autobag_bt.perception.segmentation import SegmentationModel
 
 ENTRY_POINT_GROUP = "autobag_bt.perception"
@@ -28,7 +27,7 @@ class UnknownModelError(LookupError):
 
 def registered_models() -> dict[str, Any]:
     """Models registered in the ``autobag_bt.perception`` entry-point group, by name."""
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    return plugins.registered(ENTRY_POINT_GROUP)
 
 
 def load_model(name: str, **options: Any) -> SegmentationModel:
@@ -42,13 +41,7 @@ def load_model(name: str, **options: Any) -> SegmentationModel:
         UnknownModelError: If no model has that name; the message lists the registered
             ones and how to register another.
     """
-    eps = registered_models()
-    if name not in eps:
-        close = difflib.get_close_matches(name, eps, n=1)
-        hint = f" Did you mean '{close[0]}'?" if close else ""
-        known = ", ".join(sorted(eps)) or "(none)"
-        raise UnknownModelError(
-            f"No perception model named '{name}'.{hint} Registered models: {known}. A model is registered "
-            f'in its package\'s pyproject.toml under [project.entry-points."{ENTRY_POINT_GROUP}"].'
-        )
-    return eps[name].load()(**options)
+    factory = plugins.load(
+        registered_models(), name, ENTRY_POINT_GROUP, what="perception model", error=UnknownModelError
+    )
+    return factory(**options)

@@ -13,11 +13,10 @@ is built from one: ``MujocoBackend(MujocoConfig(...))``. :func:`load_config` che
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Mapping
-from importlib.metadata import entry_points
 from typing import Any, Protocol
 
+from autobag_bt import plugins
 from autobag_bt.robot import options as opts
 from autobag_bt.robot.backend import Backend
 
@@ -41,7 +40,7 @@ class BackendClass(Protocol):
 
 def registered_backends() -> dict[str, Any]:
     """Backends registered in the ``autobag_bt.backends`` entry-point group, by name."""
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    return plugins.registered(ENTRY_POINT_GROUP)
 
 
 def backend_class(name: str) -> BackendClass:
@@ -51,17 +50,10 @@ def backend_class(name: str) -> BackendClass:
         UnknownBackendError: If no backend has that name; the message lists the
             registered ones and how to register another.
     """
-    eps = registered_backends()
-    if name not in eps:
-        close = difflib.get_close_matches(name, eps, n=1)
-        hint = f" Did you mean '{close[0]}'?" if close else ""
-        known = ", ".join(sorted(eps)) or "(none)"
-        raise UnknownBackendError(
-            f"No backend named '{name}'.{hint} Registered backends: {known}. A backend is registered "
-            f'in its package\'s pyproject.toml under [project.entry-points."{ENTRY_POINT_GROUP}"]; '
-            "install the extra that provides it, e.g. pip install -e '.[mujoco]'."
-        )
-    return eps[name].load()
+    install = "; install the extra that provides it, e.g. pip install -e '.[mujoco]'"
+    return plugins.load(
+        registered_backends(), name, ENTRY_POINT_GROUP, what="backend", error=UnknownBackendError, install=install
+    )
 
 
 def load_config(name: str, options: Mapping[str, Any]) -> Any:

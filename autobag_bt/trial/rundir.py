@@ -113,13 +113,10 @@ def foreign_sweep_entries(path: Path) -> list[Path]:
     return out
 
 
-def check_run_dir(path: Path, *, overwrite: bool, flag: str = "--out") -> None:
-    """Check that a run may write ``path``: new or empty, or (``overwrite``) holding only a run's files.
-
-    Raises:
-        OutputDirError: If it is not writable, or holds files and ``overwrite`` is off,
-            or holds anything a run does not write.
-    """
+def _check_results_dir(
+    path: Path, *, overwrite: bool, flag: str, kind: str, foreign: list[Path], writes: str, resume: str = ""
+) -> None:
+    """Refuse a results directory that holds files (without ``overwrite``) or anything a ``kind`` does not write."""
     what = f"{flag} {path}"
     check_writable_dir(path, what)
     entries = _entries(path)
@@ -128,14 +125,30 @@ def check_run_dir(path: Path, *, overwrite: bool, flag: str = "--out") -> None:
     if not overwrite:
         raise OutputDirError(
             f"{what}: the directory is not empty ({_names(entries, path)}); pass --overwrite to replace "
-            f"the run in it, or choose another {flag}"
+            f"the {kind} in it, or choose another {flag}{resume}"
         )
-    foreign = foreign_run_entries(path)
     if foreign:
         raise OutputDirError(
-            f"{what}: --overwrite replaces only what a run writes ({', '.join(sorted(RUN_ENTRIES))}); "
-            f"the directory also holds {_names(foreign, path)}: move {_it(foreign)} away or choose another {flag}"
+            f"{what}: --overwrite replaces only what a {kind} writes ({writes}); the directory also holds "
+            f"{_names(foreign, path)}: move {_it(foreign)} away or choose another {flag}"
         )
+
+
+def check_run_dir(path: Path, *, overwrite: bool, flag: str = "--out") -> None:
+    """Check that a run may write ``path``: new or empty, or (``overwrite``) holding only a run's files.
+
+    Raises:
+        OutputDirError: If it is not writable, or holds files and ``overwrite`` is off,
+            or holds anything a run does not write.
+    """
+    _check_results_dir(
+        path,
+        overwrite=overwrite,
+        flag=flag,
+        kind="run",
+        foreign=foreign_run_entries(path),
+        writes=", ".join(sorted(RUN_ENTRIES)),
+    )
 
 
 def check_sweep_dir(path: Path, *, overwrite: bool, flag: str = "--out") -> None:
@@ -145,23 +158,15 @@ def check_sweep_dir(path: Path, *, overwrite: bool, flag: str = "--out") -> None
         OutputDirError: If it is not writable, or holds files and ``overwrite`` is off
             (resuming a sweep is not supported), or holds anything a sweep does not write.
     """
-    what = f"{flag} {path}"
-    check_writable_dir(path, what)
-    entries = _entries(path)
-    if not entries:
-        return
-    if not overwrite:
-        raise OutputDirError(
-            f"{what}: the directory is not empty ({_names(entries, path)}); pass --overwrite to replace "
-            f"the sweep in it, or choose another {flag} (a sweep cannot be resumed)"
-        )
-    foreign = foreign_sweep_entries(path)
-    if foreign:
-        raise OutputDirError(
-            f"{what}: --overwrite replaces only what a sweep writes (summary.json, summary.md, "
-            f"tier<T>/seed<NNN>/ run directories); it also holds {_names(foreign, path)}: move {_it(foreign)} "
-            f"away or choose another {flag}"
-        )
+    _check_results_dir(
+        path,
+        overwrite=overwrite,
+        flag=flag,
+        kind="sweep",
+        foreign=foreign_sweep_entries(path),
+        writes="summary.json, summary.md, tier<T>/seed<NNN>/ run directories",
+        resume=" (a sweep cannot be resumed)",
+    )
 
 
 def _remove(path: Path) -> None:

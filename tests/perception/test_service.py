@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from autobag_bt import plugins
 from autobag_bt.perception import registry
 from autobag_bt.perception.oracle import OraclePerception
 from autobag_bt.perception.registry import load_model
@@ -59,13 +60,13 @@ def test_a_model_of_another_installed_package_joins_without_being_imported(monke
             return Flat
 
     monkeypatch.setattr(
-        registry, "entry_points", lambda group: [EntryPoint()] if group == registry.ENTRY_POINT_GROUP else []
+        plugins, "entry_points", lambda group: [EntryPoint()] if group == registry.ENTRY_POINT_GROUP else []
     )
     model = load_model("flat", label=2)
     svc = PerceptionService(model)
     seg = svc.segment(backend().observe())
     assert not svc.needs_ground_truth and (seg.labels == 2).all()
     with pytest.raises(
-        registry.UnknownModelError, match=r"No perception model named 'oracle'\. Registered models: flat"
+        registry.UnknownModelError, match=r"No perception model named 'oracle'\. Registered perception models: flat"
     ):
         load_model("oracle")

@@ -11,7 +11,7 @@ from autobag_bt.perception import grasping
 from autobag_bt.perception.segmentation import Segmentation
 from autobag_bt.robot.backend import OutcomeStatus
 from autobag_bt.tree.loader import load_tree
-from tests.doubles import ScriptedBackend, bag_states, make_context
+from tests.doubles import ScriptedBackend, bag_states, make_context, tick_to_end
 
 TREE = Path(__file__).resolve().parents[2] / "trees" / "autobag.yaml"
 LIFT = ["PinPull", "PinPull", "Lift"]
@@ -23,13 +23,7 @@ def run(initial, transitions, max_ticks=500, threaded=False, **kw):
     ctx = make_context(backend, threaded=threaded)
     tree = py_trees.trees.BehaviourTree(load_tree(str(TREE)))
     tree.setup(context=ctx)
-    for _ in range(max_ticks):
-        tree.tick()
-        if tree.root.status in (Status.SUCCESS, Status.FAILURE):
-            break
-        if ctx.executor.active is not None:
-            ctx.executor.active.wait(1.0)
-    ctx.executor.close()
+    tick_to_end(tree, ctx, max_ticks)
     return tree, backend, ctx
 
 

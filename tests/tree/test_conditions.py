@@ -12,7 +12,7 @@ from autobag_bt.tree.leaves.actions import CompressAction, LiftAction, RecenterA
 from autobag_bt.tree.leaves.conditions import BagAreaBelow, BagOffCentre, HandlesVisible, OpeningReady, UpwardOpening
 from autobag_bt.tree.loader import load_tree
 from tests import segmentations as S
-from tests.doubles import ScriptedBackend, bag_states, make_context
+from tests.doubles import ScriptedBackend, bag_states, make_context, tick_to_end
 
 
 def tick(leaf, state: str, states=None):
@@ -151,11 +151,7 @@ def run_tree(labels, max_ticks=2000):
     ctx = make_context(backend)
     tree = py_trees.trees.BehaviourTree(load_tree(str(TREE)))
     tree.setup(context=ctx)
-    for _ in range(max_ticks):
-        tree.tick()
-        if tree.root.status in (Status.SUCCESS, Status.FAILURE):
-            break
-    ctx.executor.close()
+    tick_to_end(tree, ctx, max_ticks)
     return tree, backend, ctx
 
 
