@@ -8,7 +8,7 @@ import pytest
 import sim.episode.reset
 import sim.episode.tiers
 from autobag_bt.perception.segmentation import SegClass
-from autobag_bt.primitives import Dilate, InsertObjects, Recenter, Shake
+from autobag_bt.primitives import Flip, InsertObjects, Recenter, Shake
 from autobag_bt.robot.backend import Backend, CancelToken, OutcomeStatus
 from autobag_bt.robot.registry import load_backend
 from sim.demo import bag_centre, demo_primitive
@@ -93,8 +93,8 @@ def test_grasp_with_the_bag_between_the_jaws_holds(backend):
 def test_planning_error_sends_the_grippers_home(backend):
     backend.reset(seed=0, tier=1)
     c = backend.camera.table_to_pixel(bag_centre(backend))
-    out = run(backend, Dilate(left=tuple(c), right=tuple(c)))  # both grippers on one point
-    assert out.status is OutcomeStatus.PLANNING_ERROR
+    out = run(backend, Flip(left=tuple(c), right=tuple(c + 1.0)))  # both grippers on one point: they would collide
+    assert out.status is OutcomeStatus.PLANNING_ERROR and "too close" in out.message
     for name, g in backend.grippers.items():
         assert g.grasp is None
         assert abs(g.pos[0]) > 0.5, f"{name} gripper is not home"
@@ -347,8 +347,9 @@ def test_film_options_reach_the_compiled_model(option, bads, refusal, value, com
 
 def test_bending_yield_is_a_backend_option_that_reaches_the_model():
     for bad in ("soft", "-1e-4"):
-        with pytest.raises(ValueError, match=f"^option bending_yield: .*{bad}.*0 to 1"):
+        with pytest.raises(ValueError, match="^option bending_yield: ") as refused:
             load_backend("mujoco", bag="train1", bending_yield=bad)
+        assert str(float(bad) if bad != "soft" else bad) in str(refused.value) and "0 to 1" in str(refused.value)
     b = load_backend("mujoco", bag="train1", bending_yield="1e-4", video_fps="0")
     try:
         assert b.spec.yield_strain == (get_bag("train1").yield_strain[0], 1e-4)

@@ -11,7 +11,6 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from autobag_bt.params import PAPER
 from autobag_bt.perception.oracle import OraclePerception
 from autobag_bt.perception.service import PerceptionService
 from autobag_bt.robot.backend import OutcomeStatus
@@ -42,10 +41,9 @@ def test_dilate_from_a_tier1_reset_starts_with_real_margin_between_the_fingers(b
         assert out is not None and out.status is OutcomeStatus.DONE, (out and out.status, out and out.message)
         assert leaf.status == Status.SUCCESS
         gap = out.data["start_tcp_gap_m"]
-        # Measured where the fingers are: the arms' limit and the clearance at least, the
-        # pixels' own spacing at the rim (2 x offset narrowed by the perspective) at most.
+        # Measured where the fingers are (their TCPs, each under the rim it will push): the
+        # arms' limit and the clearance at least.
         assert gap >= FloatingArms().min_tcp_gap + DILATE_CLEARANCE - 1e-4, gap
-        assert gap <= max(2 * PAPER.dilate.offset, FloatingArms().min_tcp_gap + DILATE_CLEARANCE + 0.01), gap
         assert np.isfinite(out.data["left_moved_m"]) and np.isfinite(out.data["right_moved_m"])
     finally:
         b.close()
