@@ -580,6 +580,22 @@ def test_overwrite_replaces_the_previous_run_and_nothing_else(tmp_path, scripted
     assert json.loads((out / "result.json").read_text())["status"] == "success"
 
 
+def test_a_link_to_a_previous_run_is_checked_as_the_directory_it_names(tmp_path, capsys, scripted_backend):
+    real = tmp_path / "real"
+    _previous_run(real)
+    (real / "thesis.tex").write_text("years of work")
+    link = tmp_path / "link"
+    link.symlink_to(real, target_is_directory=True)
+    assert _run(link) == 2
+    assert "the directory is not empty" in capsys.readouterr().err
+    assert _run(link, "--overwrite") == 2
+    assert "the directory also holds thesis.tex" in capsys.readouterr().err
+    assert (real / "steps" / "007_Rotate.png").exists() and (real / "thesis.tex").exists() and not scripted_backend
+    (real / "thesis.tex").unlink()
+    assert _run(link, "--overwrite") == 0
+    assert "007_Rotate.png" not in {p.name for p in (real / "steps").iterdir()}
+
+
 def test_overwrite_refuses_a_directory_holding_more_than_a_run(tmp_path, capsys, scripted_backend):
     out = tmp_path / "work"
     _previous_run(out)

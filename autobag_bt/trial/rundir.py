@@ -36,7 +36,8 @@ class OutputDirError(ValueError):
 
 
 def _entries(path: Path) -> list[Path]:
-    return sorted(path.iterdir()) if path.is_dir() and not path.is_symlink() else []
+    """What ``path`` holds; a link to a directory is followed (the run writes into it), its entries are not."""
+    return sorted(path.iterdir()) if path.is_dir() else []
 
 
 def _names(paths: list[Path], root: Path, most: int = 3) -> str:
