@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -206,6 +207,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         result, out = run_trial(cfg)
     except TrialSetupError as e:
         raise BadInputError(str(e)) from e
+    except Exception as e:  # a crash once the trial ran: the robot was stopped and result.json says "error"
+        traceback.print_exc()
+        print(f"autobag-bt run: the trial crashed: {type(e).__name__}: {e}", file=sys.stderr)
+        return EXIT_TRIAL_ERROR
     print(f"run directory: {out}  (result.json, log.jsonl, steps/, trial.mp4)")
     if result.status is RunStatus.ERROR:  # no trial ran to its end (the reset failed, a crash)
         print(f"autobag-bt run: the trial could not run: {result.message}", file=sys.stderr)

@@ -231,6 +231,28 @@ def test_run_whose_reset_fails_exits_3_and_says_why(tmp_path, monkeypatch, capsy
     assert "could not run" in capsys.readouterr().err
 
 
+def test_a_crash_during_the_trial_exits_3_and_leaves_a_result_and_the_robot_stopped(tmp_path, monkeypatch, capsys):
+    class BrokenCamera(TruthBackend):
+        looks = 0
+        stops = 0
+
+        def observe(self, **kw):
+            self.looks += 1
+            if self.looks > 2:  # after the reset's frame and the first look: the camera fails
+                raise OSError("camera unplugged")
+            return super().observe(**kw)
+
+        def stop(self):
+            self.stops += 1
+            super().stop()
+
+    backend = BrokenCamera(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"})
+    rc, result = _run_on(backend, tmp_path, monkeypatch)
+    err = capsys.readouterr().err
+    assert rc == 3 and result["status"] == "error" and "OSError: camera unplugged" in result["message"]
+    assert "autobag-bt run: the trial crashed: OSError: camera unplugged" in err and backend.stops >= 1
+
+
 def test_ctrl_c_during_the_reset_leaves_a_result_and_stops(tmp_path, monkeypatch):
     class Slow(TruthBackend):
         def reset(self, seed=None, tier=None):
