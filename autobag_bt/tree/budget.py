@@ -13,6 +13,7 @@ from typing import Protocol, runtime_checkable
 import py_trees
 
 from autobag_bt.primitives import Primitive
+from autobag_bt.robot.backend import OutcomeStatus
 
 
 @runtime_checkable
@@ -37,6 +38,10 @@ class Budget(Protocol):
 
     def refuse(self, primitive: Primitive) -> None:
         """Note that a leaf was not allowed to start ``primitive``."""
+        ...
+
+    def withheld(self, primitive: Primitive, status: OutcomeStatus) -> None:
+        """Note that a leaf did not send ``primitive``: its last attempts ended ``status`` the same way."""
         ...
 
     def spend(self, primitive: Primitive) -> None:

@@ -191,12 +191,15 @@ class ActionBudget(_ContextDecorator):
         self.spent = 0
         self.refusals = 0
         self._first_record = 0
+        self._withheld = 0
+        self._withheld_at = -1
 
     def initialise(self) -> None:
         """Start counting from zero."""
         self.spent = 0
         self.refusals = 0
         self._first_record = len(self.context.executor.records) if self.context is not None else 0
+        self._withheld, self._withheld_at = 0, -1
 
     @property
     def first_record(self) -> int:
@@ -204,13 +207,27 @@ class ActionBudget(_ContextDecorator):
         return self._first_record
 
     def refused_in_a_row(self) -> int:
-        """Primitives the workspace check refused since the last one that was sent, under this budget."""
+        """Primitives the workspace check refused since the last one that was sent, under this budget.
+
+        A primitive a leaf withheld because the workspace refused it the same way before
+        (:meth:`withheld`) counts as refused again: the bag is no nearer.
+        """
         if self.context is None:
             return 0
-        return in_a_row(
-            self.context.executor.records[self._first_record :],
+        records = self.context.executor.records
+        refused = in_a_row(
+            records[self._first_record :],
             lambda r: r.outcome is not None and r.outcome.status is OutcomeStatus.REFUSED,
         )
+        return refused + (self._withheld if refused and self._withheld_at == len(records) else 0)
+
+    def withheld(self, primitive: Primitive, status: OutcomeStatus) -> None:
+        """Count a primitive a leaf did not send again after the workspace refused it (see :meth:`refused_in_a_row`)."""
+        if status is not OutcomeStatus.REFUSED or self.context is None:
+            return
+        n = len(self.context.executor.records)
+        self._withheld = self._withheld + 1 if self._withheld_at == n else 1
+        self._withheld_at = n
 
     @property
     def remaining(self) -> int:

@@ -176,3 +176,22 @@ def test_budget_ends_the_child_when_the_bag_is_out_of_reach():
     assert len(ctx.executor.records) == 4 and backend.executed == []  # max_refused (4) in a row, then halted
     assert ctx.flags.out_of_reach is True and not ctx.flags.budget_exhausted
     assert "out of reach" in root.feedback_message
+
+
+def test_a_leaf_that_withholds_a_refused_primitive_still_lets_the_budget_see_the_bag_out_of_reach():
+    from autobag_bt.robot.workspace import Workspace
+    from autobag_bt.tree.leaves.actions import CompressAction
+
+    backend = ScriptedBackend(bag_states(), "flat")
+    backend._workspace = Workspace(max_height=0.3)  # each Compress (lifting to 0.6 m) is refused
+    loop = py_trees.decorators.Retry(name="retry", child=CompressAction(), num_failures=1000)
+    root = budget(15, loop)
+    tree, ctx = setup(root, backend)
+    for _ in range(50):
+        tree.tick()
+        if root.status != Status.RUNNING:
+            break
+    # Two refusals, then the leaf withholds the same Compress: those count toward max_refused (4).
+    assert [r.outcome.status for r in ctx.executor.records] == [OutcomeStatus.REFUSED] * 2
+    assert root.status == Status.FAILURE and ctx.flags.out_of_reach is True
+    assert "4 primitives in a row refused" in root.feedback_message

@@ -173,8 +173,8 @@ class PrimitiveAction(ContextLeaf):
         since = max((b.first_record for b in budgets_above(self)), default=0)
         return [r for r in self.attempts if r.index >= since]
 
-    def repeated_failure(self) -> str | None:
-        """Why the leaf sends nothing more: its last attempts failed the same way; ``None`` if not."""
+    def repeated_failure(self) -> tuple[OutcomeStatus, str] | None:
+        """How the leaf's last attempts failed the same way, and why it sends nothing more; ``None`` if not."""
         recent = self.recent_attempts()
         last = recent[-1] if recent else None
         if last is None or last.outcome is None or last.outcome.status not in _NOT_SENT_AGAIN:
@@ -191,7 +191,7 @@ class PrimitiveAction(ContextLeaf):
         )
         if n < SAME_FAILURE_LIMIT:
             return None
-        return f"its last {n} {kind} attempts ended {status.value}{': ' + message if message else ''}"
+        return status, f"its last {n} {kind} attempts ended {status.value}{': ' + message if message else ''}"
 
     def missed_grasps(self) -> list[Primitive]:
         """The primitives of this leaf's last attempts in a row that missed their grasp (oldest first)."""
@@ -220,7 +220,10 @@ class PrimitiveAction(ContextLeaf):
             return
         repeated = self.repeated_failure()
         if repeated is not None:
-            self.feedback_message = f"not sent again: {repeated}"
+            status, why = repeated
+            self.feedback_message = f"not sent again: {why}"
+            for b in budgets_above(self):  # a workspace refusal withheld still counts toward "out of reach"
+                b.withheld(self.attempts[-1].primitive, status)
             return
         if self.reads_perception:
             m = self.ctx.metrics()
