@@ -16,15 +16,17 @@ from autobag_bt.robot import options
 from autobag_bt.robot.options import option
 from sim.physics.air import FrictionParams
 from sim.physics.bag import BAGS, HANDLE_PROFILES, MASS_LUMPING, BagSpec, get_bag
-from sim.physics.scene import PERCEPTION_RESOLUTION
+from sim.physics.scene import OFFSCREEN_SIZE, PERCEPTION_RESOLUTION
 from sim.physics.world import SELF_COLLISION_POLICIES
 
 FRICTION_MODELS = {"own": FrictionParams(), "shared": FrictionParams(share_weight=True)}
 """Named table-friction models (``--option friction=NAME``): ``own``, the default, caps each
 touching vertex at ``mu`` times its own weight; ``shared`` adds the rest of the bag's weight
 (see :class:`sim.physics.air.FrictionParams`)."""
-MAX_FRAME = (1280, 960)
+MAX_FRAME = OFFSCREEN_SIZE
 """Largest overhead frame (px): the scene's offscreen buffer."""
+MIN_FRAME = (64, 48)
+"""Smallest overhead frame (px): the perception's pixel thresholds are set for frames of about 160 x 120."""
 
 
 @dataclass(frozen=True)
@@ -35,7 +37,10 @@ class MujocoConfig:
     seed: int | None = option(None, help="default seed of reset (none: 0)", minimum=0)
     tier: int | None = option(None, help="initial-state tier (none: drawn from the seed)", minimum=1, maximum=3)
     resolution: tuple[int, int] = option(
-        PERCEPTION_RESOLUTION, help="overhead frame the perception sees, WxH", unit="px", minimum=32, maximum=1280
+        PERCEPTION_RESOLUTION,
+        help="overhead frame the perception sees, WxH",
+        unit="px",
+        valid=f"{MIN_FRAME[0]}x{MIN_FRAME[1]} to {MAX_FRAME[0]}x{MAX_FRAME[1]}",
     )
     self_collision: str = option(
         "always", help="when the film collides with itself (docs/sim.md)", choices=SELF_COLLISION_POLICIES
@@ -85,10 +90,10 @@ class MujocoConfig:
 
     def __post_init__(self) -> None:
         options.check(self)
-        w, h = self.resolution
-        if w > MAX_FRAME[0] or h > MAX_FRAME[1]:
+        (w, h), (lo_w, lo_h), (hi_w, hi_h) = self.resolution, MIN_FRAME, MAX_FRAME
+        if not (lo_w <= w <= hi_w and lo_h <= h <= hi_h):
             raise options.OptionError(
-                f"option resolution: {w}x{h} is out of range; valid: 32x32 to {MAX_FRAME[0]}x{MAX_FRAME[1]} px"
+                f"option resolution: {w}x{h} is out of range; valid: {lo_w}x{lo_h} to {hi_w}x{hi_h} px"
             )
 
     def bag_spec(self) -> BagSpec:

@@ -45,6 +45,9 @@ class OptionInfo:
         exclusive_minimum: ``minimum`` itself is not allowed (``> minimum``).
         choices: Allowed values (strings), or ``None``.
         cli: Whether ``--option`` may set it (``False``: in code only).
+        valid: The valid values in words where the bounds alone do not say it (a
+            ``WxH`` field whose width and height have different limits); its dataclass
+            checks them in ``__post_init__``.
     """
 
     help: str
@@ -54,9 +57,12 @@ class OptionInfo:
     exclusive_minimum: bool = False
     choices: tuple[str, ...] | None = None
     cli: bool = True
+    valid: str = ""
 
     def range_text(self) -> str:
         """The valid values in words, e.g. ``"> 0"``, ``"0 to 60"``, ``"one of 'a', 'b'"``."""
+        if self.valid:
+            return self.valid
         if self.choices is not None:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         lo, hi = self.minimum, self.maximum
@@ -79,6 +85,7 @@ def option(
     exclusive_minimum: bool = False,
     choices: Sequence[str] | None = None,
     cli: bool = True,
+    valid: str = "",
     default_factory: Any = dataclasses.MISSING,
 ) -> Any:
     """A dataclass field with the metadata :func:`from_options`, :func:`check` and :func:`describe` read."""
@@ -90,6 +97,7 @@ def option(
         exclusive_minimum=exclusive_minimum,
         choices=None if choices is None else tuple(choices),
         cli=cli,
+        valid=valid,
     )
     return dataclasses.field(default=default, default_factory=default_factory, metadata={_META: info})
 
@@ -116,11 +124,12 @@ def _type_text(tp: Any) -> str:
 def _convert(name: str, value: Any, tp: Any, info: OptionInfo) -> Any:
     """``value`` in the field's type; raises :class:`OptionError` saying what was expected."""
     base, optional = _base(tp)
-    if value is None or (optional and isinstance(value, str) and value.lower() in ("none", "null", "")):
+    if value is None or (optional and isinstance(value, str) and value.lower() in ("none", "null")):
         if optional:
             return None
         raise OptionError(f"option {name}: expected {_type_text(tp)}, got nothing")
     want = f"option {name}: expected {_type_text(tp)}"
+    valid = f" ({info.range_text()})" if info.range_text() != "any" else ""
     if base is bool:
         if isinstance(value, bool):
             return value
@@ -131,7 +140,7 @@ def _convert(name: str, value: Any, tp: Any, info: OptionInfo) -> Any:
         raise OptionError(f"{want} (true or false), got {value!r}")
     if base is int:
         if isinstance(value, bool):
-            raise OptionError(f"{want}, got {value!r}")
+            raise OptionError(f"{want}{valid}, got {value!r}")
         if isinstance(value, int):
             return value
         if isinstance(value, float) and value.is_integer():
@@ -139,17 +148,16 @@ def _convert(name: str, value: Any, tp: Any, info: OptionInfo) -> Any:
         try:
             return int(str(value))
         except ValueError:
-            raise OptionError(f"{want}, got {value!r}") from None
+            raise OptionError(f"{want}{valid}, got {value!r}") from None
     if base is float:
         if isinstance(value, bool):
-            raise OptionError(f"{want}, got {value!r}")
+            raise OptionError(f"{want}{valid}, got {value!r}")
         try:
             return float(value)
         except (TypeError, ValueError):
-            raise OptionError(f"{want} ({info.range_text()}), got {value!r}") from None
+            raise OptionError(f"{want}{valid}, got {value!r}") from None
     if base is str:
         if not isinstance(value, str):
-            valid = f" ({info.range_text()})" if info.choices is not None else ""
             raise OptionError(f"{want}{valid}, got {type(value).__name__} {value!r}")
         return value
     if typing.get_origin(base) is tuple:
@@ -183,7 +191,7 @@ def _check_value(name: str, value: Any, tp: Any, info: OptionInfo) -> None:
         if bad:
             unit = f" {info.unit}" if info.unit else ""
             shown = "x".join(str(x) for x in value) if isinstance(value, tuple) else repr(value)
-            each = " each" if isinstance(value, tuple) else ""
+            each = " each" if isinstance(value, tuple) and not info.valid else ""
             raise OptionError(f"option {name}: {shown} is out of range; valid:{each} {info.range_text()}{unit}")
 
 

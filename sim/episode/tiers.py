@@ -34,6 +34,9 @@ from autobag_bt.perception.metrics import compute_metrics
 from autobag_bt.perception.segmentation import SegClass, Segmentation
 from autobag_bt.robot.backend import BagCalibration
 
+_FRAME = (160, 120)
+"""The frame size :attr:`TierCriteria.min_rim_pixels` is given at."""
+
 
 @dataclass(frozen=True)
 class TierCriteria:
@@ -42,8 +45,8 @@ class TierCriteria:
     Attributes:
         upward_deg: The opening faces up if its normal is within this angle of +z.
         sideways_deg: It faces sideways if its normal is within this angle of horizontal.
-        min_rim_pixels: Rim pixels the camera must see for the rim to be recognisable
-            (at the 160 x 120 perception frame).
+        min_rim_pixels: Rim pixels the camera must see for the rim to be recognisable, at
+            a 160 x 120 frame; other frame sizes scale it by their area.
         max_tier1_hull: Tier 1's opening is small: A_CH below A2 (it needs Stage 2),
             or elongated (below).
         max_ready_elongation: An upright opening with A_CH past A2 is ready (no tier)
@@ -113,6 +116,7 @@ def classify(
     nz = float(normal[2]) if np.linalg.norm(normal) > 0 else 0.0
     tilt = math.degrees(math.acos(max(-1.0, min(1.0, nz))))
     rim = int((labels == int(SegClass.RIM)).sum())
+    min_rim = c.min_rim_pixels * labels.size / (_FRAME[0] * _FRAME[1])
     handles = int((labels == int(SegClass.HANDLE)).sum())
     m = compute_metrics(Segmentation(labels=labels, index=0), calibration)
     a_ch, e_ch, s = float(m.hull_area_ratio), float(m.elongation), float(m.area_ratio)
@@ -124,7 +128,7 @@ def classify(
         "area_ratio": s,
         "elongation": e_ch,
     }
-    if tilt <= c.upward_deg and rim >= c.min_rim_pixels:
+    if tilt <= c.upward_deg and rim >= min_rim:
         up = f"opening up ({tilt:.0f} deg)"
         if a_ch < c.max_tier1_hull:
             return TierReport(1, reason=f"{up}, {rim} rim px, A_CH {a_ch:.2f} small", **measured)
@@ -141,7 +145,7 @@ def classify(
         why.append(f"opening at {tilt:.0f} deg")
     if s < c.min_tier2_area:
         why.append(f"compressed (S {s:.2f})")
-    if rim < c.min_rim_pixels:
+    if rim < min_rim:
         why.append(f"rim hardly visible ({rim} px)")
     if handles == 0:
         why.append("no visible handles")

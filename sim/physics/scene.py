@@ -26,6 +26,8 @@ import numpy as np
 from autobag_bt.robot.camera import CameraModel
 from sim.physics.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL, BagMesh, BagSpec, build_mesh, get_bag
 
+OFFSCREEN_SIZE: tuple[int, int] = (1280, 960)
+"""(width, height) of the scene's offscreen buffer: the largest frame any camera renders."""
 PERCEPTION_RESOLUTION: tuple[int, int] = (160, 120)
 """(width, height) of the frames the perception sees: 6 mm per pixel over a 0.96 x 0.72 m view."""
 CAMERA_NAME = "overhead"
@@ -254,7 +256,7 @@ def scene_xml(mesh: BagMesh, *, timestep: float = TIMESTEP) -> tuple[str, dict[s
   <option timestep="{timestep}" integrator="discrete" solver="Newton" iterations="50" tolerance="1e-8"/>
   <visual>
     <quality offsamples="0" shadowsize="0"/>
-    <global offwidth="1280" offheight="960" fovy="{fovy:.4f}"/>
+    <global offwidth="{OFFSCREEN_SIZE[0]}" offheight="{OFFSCREEN_SIZE[1]}" fovy="{fovy:.4f}"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.1 0.1 0.1"/>
   </visual>
   <asset>
