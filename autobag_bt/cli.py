@@ -165,7 +165,7 @@ def _backend_options(args: argparse.Namespace) -> dict[str, Any]:
     options: dict[str, Any] = dict(_parse_options(args.option))
     if args.bag is not None:
         options["bag"] = args.bag
-    if getattr(args, "tier", None) is not None:
+    if args.tier is not None:
         options["tier"] = args.tier
     return options
 
@@ -301,7 +301,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("file", metavar="FILE", nargs="?", help="the tree (optional with --option help)")
     r.add_argument("--backend", default="mujoco", help="registered backend name (default: mujoco)")
     r.add_argument(
-        "--seed", type=_non_negative_int, default=None, help="seed (>= 0) of the scene and of sampled grasp points"
+        "--seed",
+        type=_non_negative_int,
+        default=None,
+        help="seed (>= 0) of the scene and of sampled grasp points (default: 0)",
     )
     r.add_argument("--out", metavar="RUN_DIR", help="run directory, new or empty (default: a new runs/<date-time>)")
     r.add_argument(
@@ -349,7 +352,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
     e.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help=OPTION_HELP)
-    e.set_defaults(func=cmd_evaluate, parser=e)
+    e.set_defaults(func=cmd_evaluate, parser=e, tier=None)  # the sweep sets each trial's tier
     return p
 
 

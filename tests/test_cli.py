@@ -1,5 +1,6 @@
 """The autobag-bt command: exit codes, outputs, and bad input changing nothing."""
 
+import dataclasses
 import json
 import os
 import shutil
@@ -384,9 +385,9 @@ def mujoco_never_built(monkeypatch):
         ("air=1", "unknown option 'air'. Options: bag, bending_yield, friction"),
         ("grip=1", "unknown option 'grip'. Options: bag, bending_yield, friction"),
         ("friction=1", "option friction: '1' is not one of 'own', 'shared'"),
-        ("resolution=-5x10", "option resolution: -5x10 is out of range; valid: each 32 to 1280 px"),
-        ("resolution=1x1", "option resolution: 1x1 is out of range; valid: each 32 to 1280 px"),
-        ("resolution=0x0", "option resolution: 0x0 is out of range; valid: each 32 to 1280 px"),
+        ("resolution=-5x10", "option resolution: -5x10 is out of range; valid: 64x48 to 1280x960 px"),
+        ("resolution=1x1", "option resolution: 1x1 is out of range; valid: 64x48 to 1280x960 px"),
+        ("resolution=0x0", "option resolution: 0x0 is out of range; valid: 64x48 to 1280x960 px"),
         ("resolution=0x100", "option resolution: 0x100 is out of range"),  # not YAML's hex 256
         ("video_fps=.inf", "option video_fps: inf is out of range; valid: 0 to 50 1/s"),
         ("video_fps=.nan", "option video_fps: nan is out of range; valid: 0 to 50 1/s"),
@@ -408,7 +409,11 @@ def test_option_help_lists_every_field_with_type_unit_default_and_range(capsys, 
     out = capsys.readouterr().out
     assert out.startswith("Options of backend 'mujoco'")
     assert "  video_fps: float (1/s), default 10.0, valid 0 to 50. " in out
-    assert "  resolution: WxH (px), default 160x120, valid 32 to 1280. " in out
+    assert "  resolution: WxH (px), default 160x120, valid 64x48 to 1280x960. " in out
+    from sim.config import MujocoConfig
+
+    for field in dataclasses.fields(MujocoConfig):  # every option, with its type, default and range
+        assert f"\n  {field.name}: " in out and ", valid " in out.split(f"\n  {field.name}: ")[1].splitlines()[0]
     assert main(["evaluate", "--option", "help"]) == 0  # no tree needed, mujoco the default backend
     assert "friction: str, default own, valid one of 'own', 'shared'" in capsys.readouterr().out
     assert "required: FILE" in _usage_error(["run", "--perception", "oracle"], capsys)
@@ -711,3 +716,32 @@ def test_a_chain_of_500_subtrees_exits_2_with_the_include_chain(tmp_path, capsys
         assert f"includes nest more than 100 files deep: {tmp_path / 'f0.yaml'} -> {tmp_path / 'f1.yaml'}" in err
         assert len(err.splitlines()) == 1
     assert not scripted_backend and not (tmp_path / "r").exists()
+
+
+def test_the_seed_is_given_with_seed_not_as_a_backend_option(tmp_path, capsys, scripted_backend):
+    rc = main(
+        [
+            "run",
+            TREE,
+            "--backend",
+            "scripted",
+            "--perception",
+            "oracle",
+            "--option",
+            "seed=3",
+            "--out",
+            str(tmp_path / "r"),
+        ]
+    )
+    assert rc == 2 and "--option seed: give the seed with --seed" in capsys.readouterr().err and not scripted_backend
+
+
+def test_a_backend_class_without_a_config_is_refused_naming_the_contract(tmp_path, monkeypatch, capsys):
+    class Bare:
+        def load(self):
+            return lambda **options: None
+
+    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"bare": Bare()})
+    rc = main(["run", TREE, "--backend", "bare", "--perception", "oracle", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "backend 'bare' has no Config" in err and "sim/config.py" in err

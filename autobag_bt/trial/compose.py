@@ -29,10 +29,11 @@ from autobag_bt.tree.context import Context
 from autobag_bt.tree.leaves.actions import InsertNextObjectAction, InsertObjectsAction
 from autobag_bt.tree.loader import TreeFileError, load_tree
 from autobag_bt.trial.judge import VERDICT_FIELDS, Judge
-from autobag_bt.trial.loop import TrialLoop, sigterm_as_keyboard_interrupt
+from autobag_bt.trial.loop import TrialLoop
 from autobag_bt.trial.result import RunResult, RunStatus
 from autobag_bt.trial.rundir import DEFAULT_RUNS, OutputDirError, check_run_dir, check_writable_dir, make_run_dir
 from autobag_bt.trial.runlog import RunLog
+from autobag_bt.trial.signals import sigterm_as_keyboard_interrupt
 
 
 class TrialSetupError(ValueError):
@@ -113,7 +114,7 @@ def _no_trial(backend: Any, out: Path, extra: dict[str, Any], error: BaseExcepti
     if check is not None:
         extra["tier_check"] = check
     if isinstance(error, KeyboardInterrupt):
-        status, why = RunStatus.INTERRUPTED, "Ctrl-C or SIGTERM during the reset: no trial ran"
+        status, why = RunStatus.INTERRUPTED, "Ctrl-C or SIGTERM before the trial ran: no trial ran"
     else:
         status, why = RunStatus.ERROR, f"reset failed: {type(error).__name__}: {error}"
     result = RunResult(status, 0, 0, 0, 0.0, message=why, extra=extra)
@@ -173,13 +174,24 @@ def check_trial(cfg: TrialConfig, *, check_out: bool = True) -> TrialPlan:
             load_model(cfg.perception)  # raises, saying which models are registered
         except LookupError as e:
             raise TrialSetupError(str(e)) from e
+    if "seed" in cfg.backend_options:
+        raise TrialSetupError("--option seed: give the seed with --seed, which seeds the grasp sampling too")
     options = dict(cfg.backend_options)
     if cfg.seed is not None:
         options["seed"] = cfg.seed
     try:
         backend_cls = backend_class(cfg.backend)
-        config = opts.from_options(backend_cls.Config, options)
-    except (UnknownBackendError, opts.OptionError) as e:
+        config_cls = backend_cls.Config
+    except UnknownBackendError as e:
+        raise TrialSetupError(str(e)) from e
+    except AttributeError:
+        raise TrialSetupError(
+            f"backend '{cfg.backend}' has no Config: a backend class carries its options as a Config "
+            "dataclass of autobag_bt.robot.options.option fields (see sim/config.py)"
+        ) from None
+    try:
+        config = opts.from_options(config_cls, options)
+    except opts.OptionError as e:
         raise TrialSetupError(str(e)) from e
     return TrialPlan(root, backend_cls, config, {k: getattr(config, k) for k in options})
 
@@ -223,28 +235,34 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
         "backend_config": opts.to_dict(config),
         "time_limit_s": cfg.time_limit,  # bounds duration_s: the trial after the reset
     }
+    restore = sigterm_as_keyboard_interrupt()  # SIGTERM from the reset to the run's end: as Ctrl-C
     try:
         failed: BaseException | None = None
-        restore = sigterm_as_keyboard_interrupt()  # SIGTERM during a reset: as Ctrl-C
         t0 = time.time()
         try:
             backend.reset(seed=cfg.seed)
         except (Exception, KeyboardInterrupt) as e:  # e.g. no state of the requested tier for this seed
             failed = e
-        finally:
-            restore()
-            extra["reset_s"] = round(time.time() - t0, 3)
+        extra["reset_s"] = round(time.time() - t0, 3)
+        try:
+            if failed is None:
+                if isinstance(backend, TrialInfo):  # what the backend knows of this trial
+                    extra.update(backend.trial_info())
+                ctx = Context(
+                    backend=backend,
+                    perception=PerceptionService(model),
+                    executor=executor,
+                    rng=np.random.default_rng(0 if cfg.seed is None else cfg.seed),
+                )
+                judge = Judge(backend, objects=objects_to_insert(root)) if isinstance(backend, GroundTruth) else None
+                runner = TrialLoop(root, ctx, log=RunLog(out), time_limit=cfg.time_limit, judge=judge, out=status)
+        except KeyboardInterrupt as e:  # between the reset and the run: no trial ran
+            failed = e
         if failed is not None:
             return _no_trial(backend, out, extra, failed), out
-        if isinstance(backend, TrialInfo):  # what the backend knows of this trial
-            extra.update(backend.trial_info())
-        ctx = Context(
-            backend=backend, perception=PerceptionService(model), executor=executor, rng=np.random.default_rng(cfg.seed)
-        )
-        judge = Judge(backend, objects=objects_to_insert(root)) if isinstance(backend, GroundTruth) else None
-        runner = TrialLoop(root, ctx, log=RunLog(out), time_limit=cfg.time_limit, judge=judge, out=status)
         result = runner.run(extra=extra)
     finally:
+        restore()
         executor.close()
         backend.close()
     return result, out
