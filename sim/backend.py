@@ -31,7 +31,6 @@ import numpy as np
 from autobag_bt.primitives import Arm, InsertObjects, Primitive
 from autobag_bt.robot.backend import BagCalibration, CancelToken, Observation, Outcome, OutcomeStatus
 from autobag_bt.robot.camera import CameraModel
-from autobag_bt.robot.options import from_options
 from autobag_bt.robot.workspace import Workspace
 from sim.config import MujocoConfig
 from sim.episode.reset import TierMismatchError, reset_episode
@@ -59,7 +58,7 @@ class MujocoBackend:
 
     Args:
         config: The cell's settings (:class:`~sim.config.MujocoConfig`; the defaults when
-            ``None``). :meth:`from_options` makes one from ``--option`` values.
+            ``None``); :func:`autobag_bt.robot.registry.load_backend` makes one from ``--option`` values.
 
     Raises:
         ValueError: For a film the bag's geometry does not allow (:class:`~sim.physics.bag.BagSpec`).
@@ -92,15 +91,6 @@ class MujocoBackend:
         self.last_tier: int | None = None
         self.tier_report: dict[str, Any] | None = None
         self._reset_done = False
-
-    @classmethod
-    def from_options(cls, **options: Any) -> MujocoBackend:
-        """A backend from ``--option`` values (strings or typed), checked before anything is built.
-
-        Raises:
-            autobag_bt.robot.options.OptionError: For an unknown key or a bad value.
-        """
-        return cls(from_options(MujocoConfig, options))
 
     # --------------------------------------------------------------- protocol
 
@@ -164,7 +154,6 @@ class MujocoBackend:
         if self._recorder is not None:
             self._recorder.restart()  # simulated time went back; the reset itself is not filmed
         self.last_tier = episode.tier
-        self._index = 0
         self._reset_done = True
         if self._renderer is not None:
             self._renderer.close()

@@ -10,7 +10,6 @@ and still writes ``result.json``.
 from __future__ import annotations
 
 import dataclasses
-import signal
 import sys
 import threading
 import time
@@ -30,6 +29,7 @@ from autobag_bt.tree.display import dot_graph
 from autobag_bt.trial.judge import Judge
 from autobag_bt.trial.result import RunResult, RunStatus
 from autobag_bt.trial.runlog import INTERRUPTED, RunLog
+from autobag_bt.trial.signals import sigterm_as_keyboard_interrupt
 
 
 def _safely(step: Callable[[], object]) -> None:
@@ -44,26 +44,6 @@ def _safely(step: Callable[[], object]) -> None:
         print(f"autobag-bt: clean-up step failed: {type(e).__name__}: {e}", file=sys.stderr)
     except KeyboardInterrupt:
         print("autobag-bt: Ctrl-C again: a clean-up step cut short, the result is still written", file=sys.stderr)
-
-
-def sigterm_as_keyboard_interrupt(seen: threading.Event | None = None) -> Callable[[], None]:
-    """Treat SIGTERM like Ctrl-C while a run is in progress; return the undo.
-
-    Args:
-        seen: Set when SIGTERM arrives. Python ignores (only prints) an exception raised
-            in a finaliser or a weakref callback, so a signal whose handler runs there is
-            lost as an exception; a loop that checks ``seen`` does not lose it.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        return lambda: None
-
-    def handler(signum: int, frame: object) -> None:
-        if seen is not None:
-            seen.set()
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    return lambda: signal.signal(signal.SIGTERM, previous)
 
 
 class TrialLoop:

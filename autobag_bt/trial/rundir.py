@@ -21,7 +21,7 @@ import re
 import shutil
 from pathlib import Path
 
-RUN_ENTRIES = frozenset({"result.json", "result.tmp", "log.jsonl", "tree.dot", "trial.mp4", "steps"})
+RUN_ENTRIES = frozenset({"result.json", "result.json.tmp", "log.jsonl", "tree.dot", "trial.mp4", "steps"})
 """What a run writes in its directory; ``overwrite`` deletes these and nothing else."""
 SWEEP_FILES = frozenset({"summary.json", "summary.md", "summary.json.tmp", "summary.md.tmp"})
 """What a sweep writes beside its run directories."""

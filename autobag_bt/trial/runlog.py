@@ -25,11 +25,9 @@ cuts its motion clip or step image short, never its event: the event is written 
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import signal
-import threading
+import os
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -44,6 +42,7 @@ from autobag_bt.perception.overlay import overlay
 from autobag_bt.perception.segmentation import Segmentation
 from autobag_bt.robot.backend import Observation
 from autobag_bt.robot.executor import ActionRecord
+from autobag_bt.trial.signals import interrupts_deferred
 
 
 def jsonable(v: Any) -> Any:
@@ -75,38 +74,11 @@ INTERRUPTED = "interrupted (Ctrl-C or SIGTERM)"
 """Why an image or metric was not written when an interrupt cut it short."""
 
 
-@contextlib.contextmanager
-def interrupts_deferred() -> Iterator[None]:
-    """Hold Ctrl-C and SIGTERM until the block ends, then deliver the first that came.
-
-    For the few statements that must not be cut in two (an event written and marked as
-    written; the video finalised). A signal that arrives meanwhile is raised again once
-    the previous handlers are back, so it has the effect it would have had (a
-    ``KeyboardInterrupt`` under Python's and :func:`~autobag_bt.trial.loop.sigterm_as_keyboard_interrupt`'s
-    handlers). Outside the main thread, where Python never runs signal handlers, and for
-    a signal whose handler was not set from Python, nothing is held.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-
-    def hold(signum: int, _frame: object) -> None:
-        caught.append(signum)
-
-    previous: dict[int, Any] = {}
-    try:
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            handler = signal.getsignal(signum)
-            if handler is not None:
-                previous[signum] = handler
-                signal.signal(signum, hold)
-        yield
-    finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
-        if caught:
-            signal.raise_signal(caught[0])
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through ``<name>.tmp``, so a crash never leaves half a file."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def metrics_fields(m: BagMetrics) -> dict[str, Any]:
@@ -338,9 +310,7 @@ class RunLog:
     def write_json(self, name: str, data: dict[str, Any]) -> Path:
         """Write a JSON file in the run directory (atomically)."""
         path = self.dir / name
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(jsonable(data), indent=2) + "\n")
-        tmp.replace(path)
+        write_atomic(path, json.dumps(jsonable(data), indent=2) + "\n")
         return path
 
     def close(self) -> None:

@@ -7,7 +7,6 @@ interrupted sweep keeps what it measured.
 from __future__ import annotations
 
 import json
-import os
 import statistics
 from collections import Counter
 from dataclasses import dataclass, field
@@ -16,7 +15,7 @@ from typing import Any
 
 from autobag_bt.trial.judge import FailureMode
 from autobag_bt.trial.result import RunStatus
-from autobag_bt.trial.runlog import jsonable
+from autobag_bt.trial.runlog import jsonable, write_atomic
 
 MODES = tuple(m.value for m in FailureMode)
 ENDED = frozenset(s.value for s in RunStatus if s.ended)
@@ -150,7 +149,7 @@ class Summary:
     def write(self, out: Path) -> None:
         """Write summary.json and summary.md."""
         out.mkdir(parents=True, exist_ok=True)
-        _write_atomic(
+        write_atomic(
             out / "summary.json",
             json.dumps(
                 jsonable(
@@ -168,14 +167,7 @@ class Summary:
             ),
         )
         cut = ", interrupted" if self.interrupted else ""
-        _write_atomic(
+        write_atomic(
             out / "summary.md",
             f"# Evaluation ({len(self.trials)}/{self.expected} trials{cut})\n\n{self.setup_line()}{self.markdown()}",
         )
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file, so a crash never leaves half a file."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)

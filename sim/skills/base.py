@@ -18,7 +18,7 @@ Conventions shared by all primitives:
   left), unless it is holding something.
 * "Outward" is away from the bag's centre: tilted grippers keep their wrists outside.
 * Self-collision of the film is switched on for the phases that need the two layers
-  kept apart (:data:`SELF_COLLISION_PHASES`), as the backend's policy says.
+  kept apart (:data:`sim.physics.world.SELF_COLLISION_PHASES`), as the backend's policy says.
 * Times not fixed by the paper (speeds, settle pauses) are module constants here.
 """
 
@@ -53,9 +53,6 @@ SETTLE = 0.6
 """Pause (s) after letting go, so the bag comes to rest before the next frame."""
 TORQUE_FILTER = 0.05
 """Time constant (s) of the wrist torque low-pass filter."""
-SELF_COLLISION_PHASES = frozenset({"Compress", "Flip", "Dilate", "PinPull", "InsertObjects", "Lift", "settle"})
-"""Primitives (and the reset's settling) during which, under the ``auto`` policy, the
-film collides with itself: whenever the opening or the layers' order matters."""
 
 
 class MissedGraspError(RuntimeError):

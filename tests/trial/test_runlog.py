@@ -12,8 +12,8 @@ import pytest
 from py_trees.common import Status
 
 from autobag_bt.trial import runlog
-from autobag_bt.trial.loop import sigterm_as_keyboard_interrupt
-from autobag_bt.trial.runlog import RunLog, interrupts_deferred
+from autobag_bt.trial.runlog import RunLog
+from autobag_bt.trial.signals import interrupts_deferred, sigterm_as_keyboard_interrupt
 
 
 def _ticks(path):

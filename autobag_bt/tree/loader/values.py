@@ -18,6 +18,8 @@ from typing import Any, get_args, get_origin
 from py_trees.ports import CONST_PREFIX, DOT_REPLACEMENT, PortInformation, decode_const_value
 from py_trees.ports_utils import convert_str_to_type, is_instance_of_type
 
+from autobag_bt.tree.nodes import ParamInfo
+
 _KEY_PART = r"[A-Za-z_][A-Za-z0-9_]*"
 _REFERENCE = re.compile(rf"^\{{(/?{_KEY_PART}(?:/{_KEY_PART})*)\}}$")
 _INFINITY_WORD = re.compile(r"^([-+]?)(?:inf|infinity)$", re.IGNORECASE)
@@ -99,12 +101,11 @@ def _check_scalar(info: PortInformation, value: Any) -> tuple[Any, str | None]:
         if value.lower() not in members:
             return value, f"{value!r} is not one of {', '.join(repr(m.name) for m in data_type)}"
         value = members[value.lower()]
-    check = getattr(info, "check", None)
-    if check is not None:
-        problem = check(value)
+    if isinstance(info, ParamInfo):  # our ports know their bounds and choices
+        problem = info.check(value)
         if problem is not None:
             return value, problem
-        return info.coerce(value), None  # type: ignore[attr-defined]
+        return info.coerce(value), None
     if data_type is float and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if (data_type in (int, float) and isinstance(value, bool)) or not is_instance_of_type(value, data_type):
@@ -127,8 +128,8 @@ def _check_sequence(info: PortInformation, value: Any) -> tuple[Any, str | None]
             (item_type in (int, float) and isinstance(item, bool)) or not isinstance(item, item_type)
         ):
             return value, f"item {i}: expected {type_name(item_type)}, got {type(item).__name__} {item!r}"
-        minimum = getattr(info, "minimum", None)
-        maximum = getattr(info, "maximum", None)
+        minimum = info.minimum if isinstance(info, ParamInfo) else None
+        maximum = info.maximum if isinstance(info, ParamInfo) else None
         if minimum is not None and item < minimum:
             return value, f"item {i}: {item!r} is below the minimum {minimum}"
         if maximum is not None and item > maximum:
