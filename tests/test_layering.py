@@ -32,5 +32,10 @@ def test_import_contracts_are_kept():
     lint = Path(sys.executable).with_name("lint-imports")
     out = subprocess.run([str(lint), "--no-cache"], capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
-    for contract in ("core layers look only down", "the core never imports a backend", "no import cycles"):
+    for contract in (
+        "core layers look only down",
+        "the core never imports a backend",
+        "no import cycles",
+        "sim: the adapter",
+    ):
         assert f"{contract}" in out.stdout and "BROKEN" not in out.stdout

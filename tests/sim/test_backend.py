@@ -111,7 +111,8 @@ def test_same_seed_same_trial(backend):
     assert np.array_equal(a, b) and np.array_equal(xa, xb)
     assert out_a.status == out_b.status and np.array_equal(pa, backend.positions())
     c = backend.reset(seed=13, tier=2)
-    assert not np.array_equal(xa, backend.positions()) and c.index == 0
+    assert not np.array_equal(xa, backend.positions())
+    assert c.index > 0  # unique per backend session across resets: a perception cache keyed on it stays right
 
 
 def _sabotage(backend, attempts, once_grasped=False):
@@ -279,6 +280,9 @@ def test_a_seed_without_a_state_of_its_tier_is_refused_with_what_it_made(monkeyp
         assert "no tier-1 state in 2 attempts for seed 1" in msg
         assert "the last was tier 2 (lying sideways (test))" in msg and "another seed may have one" in msg
         assert len(seen) == 2  # every attempt was classified
+        # what result.json keeps of the attempt: the classifier's check of the last state
+        check = b.trial_info()["tier_check"]
+        assert check == e.value.check and check["requested"] == 1 and check["attempts"] == 2 and check["tier"] == 2
     finally:
         b.close()
 
