@@ -28,6 +28,7 @@ from autobag_bt.tree.catalogue import catalogue_markdown, catalogue_text, parame
 from autobag_bt.tree.display import dot_graph
 from autobag_bt.tree.loader import TreeFileError, load_tree, validate_file
 from autobag_bt.tree.loader.source import resolve_plain_scalar
+from autobag_bt.trial.collect import TRAINING_BAGS, CollectConfig, collect
 from autobag_bt.trial.compose import TrialConfig, TrialSetupError, run_trial
 from autobag_bt.trial.result import RunStatus
 from autobag_bt.trial.rundir import OutputDirError, check_output_file
@@ -253,6 +254,60 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return EXIT_OK if summary.errors == 0 else EXIT_RUN_FAILURE
 
 
+def _bag_list(text: str) -> tuple[str, ...]:
+    bags = tuple(b.strip() for b in text.split(",") if b.strip())
+    if not bags:
+        raise argparse.ArgumentTypeError(f"{text!r}: valid: comma-separated bag names, e.g. train1,train2")
+    return bags
+
+
+def _tier_list(text: str) -> tuple[int, ...] | None:
+    if text == "any":
+        return None
+    try:
+        tiers = tuple(int(t) for t in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: valid: comma-separated tiers 1, 2, 3, or 'any'") from None
+    if not tiers or any(t not in (1, 2, 3) for t in tiers) or len(set(tiers)) != len(tiers):
+        raise argparse.ArgumentTypeError(f"{text!r}: valid: distinct comma-separated tiers 1, 2, 3, or 'any'")
+    return tiers
+
+
+def cmd_collect(args: argparse.Namespace) -> int:
+    """Run a data-collection tree and write (or resume) a perception dataset of regular and UV frames."""
+    if _option_help(args):
+        return EXIT_OK
+    cfg = CollectConfig(
+        out=Path(args.out),
+        tree=args.file,
+        backend=args.backend,
+        perception=args.perception,
+        bags=args.bags,
+        pairs_per_bag=args.pairs_per_bag,
+        jobs=args.jobs,
+        seed=args.seed,
+        renders=args.renders,
+        parameters=_parse_sets(args.set),
+        backend_options=dict(_parse_options(args.option)),
+        evaluation=args.evaluation,
+        episode_time_limit=args.episode_time_limit,
+        tiers=args.tiers,
+    )
+    try:
+        result = collect(cfg)
+    except TrialSetupError as e:
+        raise BadInputError(str(e)) from e
+    counts = ", ".join(f"{b} {n}" for b, n in result.counts.items())
+    print(
+        f"dataset: {result.out}  ({counts}); this run wrote {result.written} samples from {result.episodes} "
+        f"episodes in {result.wall_s:.0f} s ({result.pairs_per_hour:.0f} pairs/h)"
+    )
+    if result.interrupted:
+        print("autobag-bt collect: interrupted; run the same command again to resume", file=sys.stderr)
+        return EXIT_RUN_FAILURE
+    return EXIT_OK
+
+
 TIME_LIMIT_HELP = (
     "wall-time limit in seconds (> 0){each} of the trial after the reset: the span result.json reports as "
     "duration_s (the reset's own time is reset_s); a trial that reaches it ends as 'timeout'"
@@ -353,6 +408,43 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
     e.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help=OPTION_HELP)
     e.set_defaults(func=cmd_evaluate, parser=e, tier=None)  # the sweep sets each trial's tier
+
+    c = sub.add_parser(
+        "collect", help="collect a perception dataset with a data-collection tree", description=cmd_collect.__doc__
+    )
+    c.add_argument("file", metavar="FILE", nargs="?", help="the tree, e.g. trees/collect.yaml")
+    c.add_argument("--out", required=True, metavar="DATA", help="dataset directory: new, empty, or one to resume")
+    c.add_argument("--backend", default="mujoco", help="registered backend name (default: mujoco)")
+    c.add_argument(
+        "--perception", default="uv", help="model the tree sees through (default: uv, the UV-frame labelling)"
+    )
+    c.add_argument(
+        "--bags",
+        type=_bag_list,
+        default=TRAINING_BAGS,
+        metavar="B1,B2",
+        help=f"bags to collect (default: {','.join(TRAINING_BAGS)}; the test bag only with --evaluation)",
+    )
+    c.add_argument("--pairs-per-bag", type=_positive_int, default=500, help="samples per bag, >= 1 (default: 500)")
+    c.add_argument("--jobs", type=_positive_int, default=1, help="episodes at once, one process each (default: 1)")
+    c.add_argument("--seed", type=_non_negative_int, default=0, help="first episode seed of each bag (default: 0)")
+    c.add_argument(
+        "--renders",
+        type=_positive_int,
+        default=1,
+        help="renders of each state, randomised beyond the first (default: 1)",
+    )
+    c.add_argument(
+        "--evaluation",
+        action="store_true",
+        help="a held-out evaluation set (may hold the test bag; training refuses it)",
+    )
+    c.add_argument(
+        "--episode-time-limit", type=_seconds, default=None, metavar="S", help="wall-time limit of an episode"
+    )
+    c.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter (steps)")
+    c.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help=OPTION_HELP)
+    c.set_defaults(func=cmd_collect, parser=c)
     return p
 
 

@@ -42,6 +42,9 @@ FORMAT_VERSION = 1
 """Version of the on-disk layout; :class:`Dataset` refuses another."""
 MANIFEST = "manifest.jsonl"
 INFO = "dataset.json"
+HELD_OUT_BAGS = frozenset({"test"})
+"""Bags never collected for training: the unseen bag that measures how perception generalises."""
+
 IMAGES = ("rgb", "uv", "labels", "truth")
 """A sample's images: two colour frames, two class maps (``truth`` optional)."""
 

@@ -12,6 +12,7 @@ class OraclePerception:
 
     name = "oracle"
     needs_ground_truth = True
+    needs_uv = False
 
     def segment(self, observation: Observation) -> np.ndarray:
         """Return the backend's ground-truth labels.

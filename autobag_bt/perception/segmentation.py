@@ -67,6 +67,9 @@ class SegmentationModel(Protocol):
     Attributes:
         needs_ground_truth: Whether it reads the frame's ground-truth labels (the
             simulator's oracle), so frames must be captured with them.
+        needs_uv: Whether it reads the frame's UV-light frame (the UV labelling), so
+            frames must be captured with it. Optional: a model without the attribute
+            reads the regular frame only.
     """
 
     needs_ground_truth: bool

@@ -23,6 +23,7 @@ class PerceptionService:
     def __init__(self, model: SegmentationModel) -> None:
         self.model = model
         self.needs_ground_truth = bool(model.needs_ground_truth)
+        self.needs_uv = bool(getattr(model, "needs_uv", False))
         self._cache: Segmentation | None = None
         self.calls = 0
 

@@ -10,6 +10,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from autobag_bt.robot.backend import Observation
+
 
 @runtime_checkable
 class MotionSource(Protocol):
@@ -62,4 +64,20 @@ class TrialInfo(Protocol):
 
     def trial_info(self) -> dict[str, Any]:
         """JSON-friendly facts of the current trial (empty if none)."""
+        ...
+
+
+@runtime_checkable
+class AppearanceRandomiser(Protocol):
+    """Optional capability: render the current state again, each time with another look.
+
+    A simulator can light, colour and frame one bag state many ways; a real camera sees
+    each state once. Data collection (``autobag-bt collect --renders N``) uses it to
+    widen the training set beyond what the robot's motion alone reaches.
+    """
+
+    def render_appearances(
+        self, n: int, rng: np.random.Generator, *, uv: bool = True, ground_truth: bool = True
+    ) -> list[Observation]:
+        """``n`` frames of the current state, each with an appearance drawn from ``rng``."""
         ...

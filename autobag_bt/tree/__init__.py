@@ -12,6 +12,6 @@
 Importing this package registers every node type this package defines.
 """
 
-from autobag_bt.tree import decorators, leaves
+from autobag_bt.tree import composites, decorators, leaves
 
-__all__ = ["decorators", "leaves"]
+__all__ = ["composites", "decorators", "leaves"]

@@ -9,9 +9,9 @@ looks sees the new state.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -23,6 +23,20 @@ from autobag_bt.primitives import Arm
 from autobag_bt.robot.backend import Backend, BagCalibration, Observation, OutcomeStatus
 from autobag_bt.robot.camera import CameraModel
 from autobag_bt.robot.executor import ActionRecord, PrimitiveExecutor
+
+
+class SampleSink(Protocol):
+    """Where a data-collection tree's captured frames go (:class:`~autobag_bt.tree.leaves.capture.CaptureSample`).
+
+    ``autobag-bt collect`` gives one that writes the perception dataset.
+    """
+
+    def capture(self, observation: Observation, actions: Sequence[ActionRecord]) -> int:
+        """Keep the state shown by ``observation``, reached by ``actions``; return the samples kept.
+
+        A state already kept (no primitive moved the robot since) is not kept again (0).
+        """
+        ...
 
 
 @dataclass
@@ -71,6 +85,12 @@ class Context:
         observe_after_actions: Capture a frame as soon as each action ends, even if no
             leaf looks before the next action (the run log sets it, so every action is
             logged with the state it left).
+        observe_uv: Capture every frame with its UV-light frame too (data collection;
+            a model that reads the UV frame asks for it itself).
+        observe_ground_truth: Capture every frame with the backend's ground-truth labels
+            where it has them (data collection measures its labels with them).
+        sink: Where :class:`~autobag_bt.tree.leaves.capture.CaptureSample` leaves put the
+            states they capture; ``None`` outside data collection.
     """
 
     backend: Backend
@@ -82,6 +102,9 @@ class Context:
     flags: TrialFlags = field(default_factory=TrialFlags)
     on_frame: list[Callable[[Observation], None]] = field(default_factory=list)
     observe_after_actions: bool = False
+    observe_uv: bool = False
+    observe_ground_truth: bool = False
+    sink: SampleSink | None = None
     _observation: Observation | None = field(default=None, init=False, repr=False)
     _metrics: tuple[int, BagMetrics] | None = field(default=None, init=False, repr=False)
 
@@ -112,7 +135,10 @@ class Context:
                     f"a new frame was asked for while {active.record.primitive.kind} ('{active.record.node}') "
                     "runs: use memory: true on composites above action leaves"
                 )
-            self._observation = self.backend.observe(ground_truth=self.perception.needs_ground_truth)
+            self._observation = self.backend.observe(
+                uv=self.observe_uv or self.perception.needs_uv,
+                ground_truth=self.observe_ground_truth or self.perception.needs_ground_truth,
+            )
             for cb in self.on_frame:
                 cb(self._observation)
         return self._observation

@@ -46,11 +46,15 @@ def _unquoted(label: Any) -> str:
     return text[1:-1] if len(text) >= 2 and text[0] == text[-1] == '"' else text
 
 
+_STOCK_COMPOSITES = (py_trees.composites.Sequence, py_trees.composites.Selector, py_trees.composites.Parallel)
+
+
 def dot_graph(root: py_trees.behaviour.Behaviour) -> pydot.Dot:
     """``py_trees.display.dot_tree`` with every decorator and leaf labelled ``name\\n(Type)``.
 
     Composites keep py_trees' own labels (their shape already says Sequence/Selector/
-    Parallel), except that the glyphs py_trees puts before a memory composite's or a
+    Parallel), except that this package's composites (:mod:`autobag_bt.tree.composites`)
+    are plum hexagons labelled with their type, and the glyphs py_trees puts before a memory composite's or a
     synchronised Parallel's name become a ``(memory)`` / ``(synchronised)`` line, which
     every font renders. A leaf or decorator whose name is its type is left as it is.
     """
@@ -62,8 +66,12 @@ def dot_graph(root: py_trees.behaviour.Behaviour) -> pydot.Dot:
         if node is None or label is None:
             continue
         text = _unquoted(label).replace("\n", "\\n")  # py_trees' policy line: a raw newline
-        if isinstance(node, py_trees.composites.Composite):
+        if isinstance(node, _STOCK_COMPOSITES):
             new = _composite_label(text, node)
+        elif isinstance(node, py_trees.composites.Composite):  # ours (RandomChoice): a shape of its own
+            dot_node.set("shape", "hexagon")
+            dot_node.set("fillcolor", "plum")
+            new = f"{text}\\n({node_type_name(node)})"
         else:
             kind = node_type_name(node)
             new = text if kind == node.name else f"{text}\\n({kind})"

@@ -166,6 +166,38 @@ def register_node(kind: NodeKind, name: str | None = None) -> Callable[[type], t
     return wrap
 
 
+def register_composite(params: dict[str, ParamInfo] | None = None, name: str | None = None) -> Callable[[type], type]:
+    """Class decorator: register a composite of this package (a ``py_trees`` ``Composite``) as a node type.
+
+    A composite is built as py_trees' own are: ``factory(name=..., children=[...],
+    **params)``; it takes one child or more.
+
+    Args:
+        params: Its constructor's parameters (beside ``name`` and ``children``) by name.
+        name: Type name in tree files; defaults to the class name.
+
+    Returns:
+        The decorator, which returns the class unchanged.
+    """
+
+    def wrap(cls: type) -> type:
+        if not issubclass(cls, py_trees.composites.Composite):
+            raise TypeError(f"{cls.__name__} is not a py_trees Composite; register leaves with register_node")
+        type_name = name or cls.__name__
+        NODE_TYPES[type_name] = NodeType(
+            name=type_name,
+            kind=NodeKind.COMPOSITE,
+            factory=cls,
+            params=dict(params or {}),
+            doc=_first_paragraph(cls),
+            min_children=1,
+            max_children=None,
+        )
+        return cls
+
+    return wrap
+
+
 def _builtin(
     name: str,
     factory: Callable[..., py_trees.behaviour.Behaviour],

@@ -1,5 +1,5 @@
-"""Leaves of the AutoBag tree: conditions and actions (importing registers them)."""
+"""Leaves of the AutoBag tree: conditions, actions and the data-collection capture (importing registers them)."""
 
-from autobag_bt.tree.leaves import actions, conditions
+from autobag_bt.tree.leaves import actions, capture, conditions
 
-__all__ = ["actions", "conditions"]
+__all__ = ["actions", "capture", "conditions"]
