@@ -231,3 +231,64 @@ class BackendEntryPoint:
 
     def __call__(self, config: DoubleConfig) -> Any:
         return self.factory(**{k: v for k, v in dataclasses.asdict(config).items() if v is not None})
+
+
+_UV_PAINT = np.array([[8, 4, 18], [14, 10, 30], [235, 30, 25], [40, 235, 60]], np.uint8)
+
+
+class PaintedBackend(ScriptedBackend):
+    """A scripted backend with UV lights: its UV frame shows the rim red and the handles green on a dark scene.
+
+    Every ``seed`` resets to ``initial``. ``interrupt_after`` raises ``KeyboardInterrupt``
+    at that many executed primitives (a Ctrl-C mid-collection); ``delay`` sleeps in every
+    primitive (a slow robot, for kill tests). ``render_appearances`` returns the state
+    again with a darker regular frame (a simulator's randomised look).
+    """
+
+    name = "painted"
+
+    def __init__(self, *args: Any, interrupt_after: int | None = None, delay: float = 0.0, **kw: Any) -> None:
+        super().__init__(*args, **kw)
+        self.initial = self.state
+        self.interrupt_after = interrupt_after
+        self.delay = delay
+        self.resets: list[int | None] = []
+
+    def reset(self, seed: int | None = None) -> Observation:
+        self.resets.append(seed)
+        self.state = self.initial
+        return self.observe()
+
+    def observe(self, *, uv: bool = False, ground_truth: bool = False) -> Observation:
+        obs = super().observe()
+        labels = self.states[self.state]
+        return dataclasses.replace(obs, uv=_UV_PAINT[labels] if uv else None, labels=labels)
+
+    def execute(self, primitive: Primitive, cancel: CancelToken) -> Outcome:
+        if self.interrupt_after is not None and len(self.executed) >= self.interrupt_after:
+            raise KeyboardInterrupt
+        if self.delay:
+            threading.Event().wait(self.delay)
+        return super().execute(primitive, cancel)
+
+    def render_appearances(
+        self, n: int, rng: np.random.Generator, *, uv: bool = True, ground_truth: bool = True
+    ) -> list[Observation]:
+        obs = self.observe(uv=uv, ground_truth=ground_truth)
+        return [dataclasses.replace(obs, rgb=(obs.rgb * rng.uniform(0.6, 0.9)).astype(np.uint8)) for _ in range(n)]
+
+
+def painted_states() -> dict[str, np.ndarray]:
+    """The bag states a data-collection tree moves a :class:`PaintedBackend` through."""
+    states = bag_states()
+    return {k: states[k] for k in ("crumpled", "flat", "sideways", "upward")}
+
+
+PAINTED_TRANSITIONS = {
+    "Rotate": "sideways",
+    "Shake": "flat",
+    "Fold": "crumpled",
+    "Compress": "crumpled",
+    "Flip": "upward",
+    "Recenter": "flat",
+}

@@ -529,35 +529,79 @@ def _tree_parameters(tree: str) -> dict[str, Any]:
     return params if isinstance(params, dict) else {}
 
 
-def collect(cfg: CollectConfig, *, status: TextIO | None = sys.stderr) -> CollectResult:
-    """Run a collection (or resume one) and return what it did.
+class _Collection:
+    """The parent's side: the dataset writer, the ledger, the counts and the progress bar."""
 
-    Args:
-        cfg: The collection.
-        status: Stream of the progress bar (``None``: silent).
+    def __init__(self, cfg: CollectConfig, settings: dict[str, Any], status: TextIO | None) -> None:
+        self.cfg = cfg
+        out = Path(cfg.out)
+        try:
+            self.writer = DatasetWriter(out, info={"collection": settings, "bags": list(cfg.bags)})
+        except DatasetError as e:
+            raise TrialSetupError(str(e)) from e
+        self.counts: Counter[str] = Counter(e.bag for e in Dataset(out).entries)
+        self.sched = _Scheduler(cfg, self.counts, _read_ledger(out))
+        self.ledger = _Ledger(out)
+        start = sum(min(self.counts[b], cfg.pairs_per_bag) for b in cfg.bags)
+        self.bar = tqdm(
+            total=cfg.pairs_per_bag * len(cfg.bags),
+            initial=start,
+            unit="pair",
+            file=status,
+            disable=status is None,
+            dynamic_ncols=True,
+            smoothing=0.1,
+        )
+        self.written = 0
+        self.episodes = 0
 
-    Raises:
-        TrialSetupError: For input the user can fix (:func:`check_collect`); nothing
-            has been written then.
-    """
-    settings = check_collect(cfg)
-    out = Path(cfg.out)
-    t0 = time.time()
+    def put(self, message: tuple[Any, ...]) -> None:
+        """Take one message of a worker (the in-process worker calls this directly)."""
+        kind = message[0]
+        if kind == "sample":
+            sample: Sample = message[1]
+            if self.counts[sample.bag] >= self.cfg.pairs_per_bag:
+                return
+            if self.writer.write(sample):
+                self.counts[sample.bag] += 1
+                self.written += 1
+                self.bar.update(1)
+                self.bar.set_postfix_str(" ".join(f"{b}:{self.counts[b]}" for b in self.cfg.bags), refresh=False)
+
+    def ended(self, episode: Episode, line: dict[str, Any]) -> bool:
+        """An episode ended; list it unless it was interrupted (then it runs again on resume). Return whether listed."""
+        self.sched.ended(episode)
+        if line.get("status") == "interrupted":
+            return False
+        self.ledger.write(line)
+        self.episodes += 1
+        return True
+
+    def close(self) -> None:
+        self.bar.close()
+        self.ledger.close()
+        self.writer.close()
+
+
+def _run_inline(cfg: CollectConfig, run: _Collection) -> bool:
+    """Run the episodes one after the other in this process; return whether interrupted."""
+    worker = _Worker(cfg, run)
     try:
-        writer = DatasetWriter(out, info={"collection": settings, "bags": list(cfg.bags)})
-    except DatasetError as e:
-        raise TrialSetupError(str(e)) from e
-    dataset = Dataset(out)
-    counts: Counter[str] = Counter(e.bag for e in dataset.entries)
-    sched = _Scheduler(cfg, counts, _read_ledger(out))
-    ledger = _Ledger(out)
-    total = cfg.pairs_per_bag * len(cfg.bags)
-    start = sum(min(counts[b], cfg.pairs_per_bag) for b in cfg.bags)
-    bar = tqdm(
-        total=total, initial=start, unit="pair", file=status, disable=status is None, dynamic_ncols=True, smoothing=0.1
-    )
-    written = episodes = 0
-    interrupted = False
+        while (episode := run.sched.next()) is not None:
+            try:
+                line = worker.run(episode)
+            except KeyboardInterrupt:
+                run.ended(episode, {"status": "interrupted"})
+                return True
+            if not run.ended(episode, line):
+                return True
+    finally:
+        worker.close()
+    return False
+
+
+def _run_pool(cfg: CollectConfig, run: _Collection) -> bool:
+    """Run ``cfg.jobs`` worker processes, this process writing what they send; return whether interrupted."""
     mp = multiprocessing.get_context("spawn")  # fresh interpreter per worker: no inherited GL or physics state
     manager = multiprocessing.managers.SyncManager(ctx=mp)
     manager.start(_ignore_sigint)  # the queues outlive a Ctrl-C, so the samples in them are kept
@@ -565,52 +609,42 @@ def collect(cfg: CollectConfig, *, status: TextIO | None = sys.stderr) -> Collec
     workers: dict[int, Any] = {}
     current: dict[int, Episode] = {}  # what each worker runs, from its "start" message
     pending = 0  # episodes on the job queue that no worker took yet
-    restore = sigterm_as_keyboard_interrupt()
-
-    def handle(message: tuple[Any, ...]) -> None:
-        nonlocal written, episodes, pending
-        kind = message[0]
-        if kind == "sample":
-            sample: Sample = message[1]
-            if counts[sample.bag] >= cfg.pairs_per_bag:
-                return
-            if writer.write(sample):
-                counts[sample.bag] += 1
-                written += 1
-                bar.update(1)
-                bar.set_postfix_str(" ".join(f"{b}:{counts[b]}" for b in cfg.bags), refresh=False)
-        elif kind == "start":
-            current[message[1]] = message[2]
-            pending -= 1
-        elif kind == "end":
-            wid, line = message[1], message[2]
-            episode = current.pop(wid, None) or Episode(line["bag"], line["seed"])
-            sched.ended(episode)
-            if line.get("status") != "interrupted":
-                ledger.write(line)
-                episodes += 1
-                give()
+    interrupted = False
 
     def give() -> None:
         nonlocal pending
-        episode = sched.next()
+        episode = run.sched.next()
         if episode is not None:
             jobs_q.put(episode)
             pending += 1
+
+    def handle(message: tuple[Any, ...]) -> None:
+        nonlocal pending
+        if message[0] == "start":
+            current[message[1]] = message[2]
+            pending -= 1
+        elif message[0] == "end":
+            wid, line = message[1], message[2]
+            episode = current.pop(wid, None) or Episode(line["bag"], line["seed"], line.get("tier"))
+            if run.ended(episode, line):
+                give()
+        else:
+            run.put(message)
 
     def crashed() -> None:
         for wid, p in workers.items():
             if not p.is_alive() and wid in current:  # it died mid-episode: the episode is not run again
                 episode = current.pop(wid)
-                ledger.write({"bag": episode.bag, "seed": episode.seed, "status": "crashed", "exitcode": p.exitcode})
-                sched.ended(episode)
-                sched.done.add((episode.bag, episode.seed))
+                run.sched.done.add((episode.bag, episode.seed))
+                run.ended(
+                    episode, {"bag": episode.bag, "seed": episode.seed, "status": "crashed", "exitcode": p.exitcode}
+                )
                 give()
 
     try:
         for _ in range(cfg.jobs):
             give()
-        for wid in range(min(cfg.jobs, pending)):
+        for wid in range(pending):
             p = mp.Process(target=_worker_main, args=(cfg, jobs_q, messages, wid), daemon=True)
             p.start()
             workers[wid] = p
@@ -627,7 +661,6 @@ def collect(cfg: CollectConfig, *, status: TextIO | None = sys.stderr) -> Collec
             if p.is_alive() and p.pid is not None:
                 os.kill(p.pid, signal.SIGINT)
     finally:
-        restore()
         for _ in workers:
             jobs_q.put(None)
         deadline = time.time() + 60.0
@@ -640,15 +673,40 @@ def collect(cfg: CollectConfig, *, status: TextIO | None = sys.stderr) -> Collec
                 handle(messages.get_nowait())
             except (queue.Empty, EOFError, OSError):
                 break
-        bar.close()
-        ledger.close()
-        writer.close()
         manager.shutdown()
+    return interrupted
+
+
+def collect(cfg: CollectConfig, *, status: TextIO | None = sys.stderr) -> CollectResult:
+    """Run a collection (or resume one) and return what it did.
+
+    With ``jobs == 1`` the episodes run in this process; otherwise in ``jobs`` worker
+    processes (the backend must then be installed, found by its entry point).
+
+    Args:
+        cfg: The collection.
+        status: Stream of the progress bar (``None``: silent).
+
+    Raises:
+        TrialSetupError: For input the user can fix (:func:`check_collect`); nothing
+            has been written then.
+    """
+    settings = check_collect(cfg)
+    t0 = time.time()
+    run = _Collection(cfg, settings, status)
+    restore = sigterm_as_keyboard_interrupt()
+    try:
+        interrupted = _run_inline(cfg, run) if cfg.jobs == 1 else _run_pool(cfg, run)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        restore()
+        run.close()
     return CollectResult(
-        out=out,
-        counts={b: counts[b] for b in cfg.bags},
-        written=written,
-        episodes=episodes,
+        out=Path(cfg.out),
+        counts={b: run.counts[b] for b in cfg.bags},
+        written=run.written,
+        episodes=run.episodes,
         interrupted=interrupted,
         wall_s=time.time() - t0,
     )
