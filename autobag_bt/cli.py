@@ -440,6 +440,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="a held-out evaluation set (may hold the test bag; training refuses it)",
     )
     c.add_argument(
+        "--tiers",
+        type=_tier_list,
+        default=(1, 2),
+        metavar="T1,T2",
+        help="initial-state tiers of the episodes, in turn by seed (default: 1,2; 'any': the backend's choice)",
+    )
+    c.add_argument(
         "--episode-time-limit", type=_seconds, default=None, metavar="S", help="wall-time limit of an episode"
     )
     c.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter (steps)")

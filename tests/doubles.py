@@ -10,6 +10,8 @@ failures the same way. Everything sent is kept in :attr:`ScriptedBackend.execute
 from __future__ import annotations
 
 import dataclasses
+import os
+import signal
 import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -239,8 +241,9 @@ _UV_PAINT = np.array([[8, 4, 18], [14, 10, 30], [235, 30, 25], [40, 235, 60]], n
 class PaintedBackend(ScriptedBackend):
     """A scripted backend with UV lights: its UV frame shows the rim red and the handles green on a dark scene.
 
-    Every ``seed`` resets to ``initial``. ``interrupt_after`` raises ``KeyboardInterrupt``
-    at that many executed primitives (a Ctrl-C mid-collection); ``delay`` sleeps in every
+    Every ``seed`` resets to ``initial``. ``interrupt_after`` sends this process SIGINT
+    (a Ctrl-C, which Python raises in the main thread) when that many primitives were
+    executed, and then runs the primitive on; ``delay`` sleeps in every
     primitive (a slow robot, for kill tests). ``render_appearances`` returns the state
     again with a darker regular frame (a simulator's randomised look).
     """
@@ -265,8 +268,8 @@ class PaintedBackend(ScriptedBackend):
         return dataclasses.replace(obs, uv=_UV_PAINT[labels] if uv else None, labels=labels)
 
     def execute(self, primitive: Primitive, cancel: CancelToken) -> Outcome:
-        if self.interrupt_after is not None and len(self.executed) >= self.interrupt_after:
-            raise KeyboardInterrupt
+        if self.interrupt_after is not None and len(self.executed) == self.interrupt_after:
+            os.kill(os.getpid(), signal.SIGINT)
         if self.delay:
             threading.Event().wait(self.delay)
         return super().execute(primitive, cancel)

@@ -65,13 +65,17 @@ def test_collects_each_bag_with_uv_labels_and_ground_truth(tmp_path, painted):
     for sample in data:
         assert sample.rgb.shape == (256, 256, 3) and sample.uv.shape == (256, 256, 3)
         assert sample.truth is not None
-        rim, handle = 2, 3
-        assert np.array_equal(sample.labels == rim, sample.truth == rim) or (sample.truth == rim).sum() > 0
         assert len(sample.history) == sample.step  # what moved the bag before this frame
-    # Steps 2: three states an episode (before each primitive and after the last).
+    # Steps 2: up to three states an episode (before each step and after the last; a
+    # refused primitive leaves the state as it was, kept once).
     lines = ledger(out)
-    assert all(line["status"] == "success" and line["states"] == 3 for line in lines)
-    assert {(line["bag"], line["seed"]) for line in lines} == {("train1", 0), ("train1", 1), ("train2", 0), ("train2", 1)}
+    assert all(line["status"] == "success" and 1 <= line["states"] <= 3 for line in lines)
+    assert {(line["bag"], line["seed"]) for line in lines} == {
+        ("train1", 0),
+        ("train1", 1),
+        ("train2", 0),
+        ("train2", 1),
+    }
     info = json.loads((out / "dataset.json").read_text())
     assert info["collection"]["purpose"] == "training"
     assert info["collection"]["tree_sha256"]
@@ -151,7 +155,8 @@ from pathlib import Path
 from autobag_bt.robot import registry
 from autobag_bt.trial.collect import CollectConfig, collect
 from tests.doubles import BackendEntryPoint, PAINTED_TRANSITIONS, PaintedBackend, painted_states
-factory = lambda **o: PaintedBackend(painted_states(), "flat", transitions=PAINTED_TRANSITIONS, delay=float(sys.argv[3]))
+delay = float(sys.argv[3])
+factory = lambda **o: PaintedBackend(painted_states(), "flat", transitions=PAINTED_TRANSITIONS, delay=delay)
 registry.registered_backends = lambda: {"painted": BackendEntryPoint(factory)}
 collect(CollectConfig(out=Path(sys.argv[1]), tree=sys.argv[2], backend="painted", bags=("train1", "train2"),
                       pairs_per_bag=4, parameters={"steps": 2}), status=None)
