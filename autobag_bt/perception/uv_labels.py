@@ -48,12 +48,17 @@ class LabelThresholds:
             labels then grow by ``dilate_px // 2`` px on every side.
         min_component_px: Smallest paint component kept (pixels).
         table_distance: Least CIELAB distance from the table colour for a bag pixel.
-        max_chroma: Largest CIELAB chroma of a bag pixel (the film is near neutral);
-            rejects coloured objects. ``None`` disables it.
+        max_chroma: Largest CIELAB chroma of a bag pixel. Films are pale, even tinted
+            or printed ones (the training bags reach about 55); rejects strongly
+            coloured objects. ``None`` disables it.
         bag_close_px: Closing kernel of the bag mask (bridges the print and glare).
         bag_min_component_px: Smallest bag component kept (pixels).
-        border_px: Width of the frame border whose median colour is the table colour
-            when none is given.
+        bag_min_fraction: Smallest bag component kept, as a fraction of the largest
+            one: the bag is one piece, an object beside it a smaller one (0: off).
+        within_table: Keep only bag pixels inside the table top, the convex hull of the
+            largest table-coloured region: the floor beyond the table's edge, which the
+            frame may show, is neutral grey like the film.
+        border_px: Width of the frame border read by :func:`estimate_table_colour`.
 
     """
 
@@ -65,9 +70,11 @@ class LabelThresholds:
     dilate_px: int = 0
     min_component_px: int = 6
     table_distance: float = 8.0
-    max_chroma: float | None = 30.0
+    max_chroma: float | None = 60.0
     bag_close_px: int = 5
     bag_min_component_px: int = 40
+    bag_min_fraction: float = 0.25
+    within_table: bool = True
     border_px: int = 3
 
     def scaled(self, factor: float) -> LabelThresholds:
@@ -170,6 +177,43 @@ def estimate_table_colour(rgb: np.ndarray, border_px: int = DEFAULT_THRESHOLDS.b
     return int(r), int(g), int(bl)
 
 
+def dominant_colour(rgb: np.ndarray) -> tuple[int, int, int]:
+    """Per-channel median colour of a frame: the table's, which fills most of an overhead view.
+
+    Args:
+        rgb: ``(H, W, 3)`` uint8 RGB frame.
+
+    Returns:
+        The RGB colour (0-255).
+
+    """
+    _check_rgb(rgb, "rgb")
+    r, g, b = np.median(rgb.reshape(-1, 3), axis=0)
+    return int(r), int(g), int(b)
+
+
+def table_region(near_table: np.ndarray) -> np.ndarray:
+    """The table top: convex hull of the largest component of table-coloured pixels (all if there are none)."""
+    count, comp, stats, _ = cv2.connectedComponentsWithStats(near_table.astype(np.uint8), connectivity=8)
+    if count < 2:
+        return np.ones(near_table.shape, bool)
+    largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    hull = cv2.convexHull(cv2.findNonZero((comp == largest).astype(np.uint8)))
+    region = np.zeros(near_table.shape, np.uint8)
+    cv2.fillConvexPoly(region, hull, 1)
+    return region > 0
+
+
+def keep_large_components(mask: np.ndarray, min_fraction: float) -> np.ndarray:
+    """Drop 8-connected components smaller than ``min_fraction`` of the largest one."""
+    if min_fraction <= 0 or not mask.any():
+        return mask.astype(bool)
+    count, comp, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    area = stats[:, cv2.CC_STAT_AREA].copy()
+    area[0] = 0
+    return (area >= min_fraction * area.max())[comp] & (comp > 0)
+
+
 def bag_mask_from_rgb(
     rgb: np.ndarray,
     table_colour: tuple[int, int, int] | None = None,
@@ -179,13 +223,14 @@ def bag_mask_from_rgb(
     """The bag in a regular-light frame, by colour against the table.
 
     A pixel is bag when its CIELAB colour is at least ``table_distance`` from the table
-    colour and (with ``max_chroma``) near neutral like the film; then closing bridges
-    the print and small components are dropped.
+    colour, (with ``max_chroma``) pale like a film and (with ``within_table``) on the
+    table top; then closing bridges the print, and components that are small in pixels
+    or beside the largest one are dropped.
 
     Args:
         rgb: ``(H, W, 3)`` uint8 RGB frame.
-        table_colour: RGB (0-255) of the bare table; ``None`` takes the median of the
-            frame border (:func:`estimate_table_colour`).
+        table_colour: RGB (0-255) of the bare table; ``None`` takes the frame's median
+            colour (:func:`dominant_colour`).
         thresholds: The thresholds.
 
     Returns:
@@ -195,16 +240,18 @@ def bag_mask_from_rgb(
     _check_rgb(rgb, "rgb")
     t = thresholds
     if table_colour is None:
-        table_colour = estimate_table_colour(rgb, t.border_px)
+        table_colour = dominant_colour(rgb)
     lab = cv2.cvtColor(rgb.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab)
     ref = cv2.cvtColor(np.array([[table_colour]], np.float32) / 255.0, cv2.COLOR_RGB2Lab)[0, 0]
     diff = lab - ref
     mask = np.einsum("ijk,ijk->ij", diff, diff) >= t.table_distance**2
+    table = table_region(~mask) if t.within_table else np.ones(mask.shape, bool)
     if t.max_chroma is not None:
         ab = lab[..., 1:]
         mask &= np.einsum("ijk,ijk->ij", ab, ab) <= t.max_chroma**2
-    mask = _morph(mask, t.bag_close_px, 0)
-    return remove_small_components(mask, t.bag_min_component_px)
+    mask = _morph(mask & table, t.bag_close_px, 0) & table
+    mask = remove_small_components(mask, t.bag_min_component_px)
+    return keep_large_components(mask, t.bag_min_fraction)
 
 
 def labels_from_uv(

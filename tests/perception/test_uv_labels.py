@@ -170,7 +170,7 @@ def printed_bag(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def test_bag_mask_separates_the_film_from_the_table_despite_the_print():
     rgb, truth = printed_bag(table_frame())
     assert iou(bag_mask_from_rgb(rgb, TABLE), truth) > 0.95
-    assert iou(bag_mask_from_rgb(rgb), truth) > 0.95, "table colour from the frame border"
+    assert iou(bag_mask_from_rgb(rgb), truth) > 0.95, "table colour from the frame"
 
 
 def test_bag_mask_rejects_coloured_objects_unless_chroma_is_unbounded():
@@ -179,7 +179,7 @@ def test_bag_mask_rejects_coloured_objects_unless_chroma_is_unbounded():
     bottle = np.zeros(SHAPE, bool)
     bottle[90:111, 130:151] = True
     assert not bag_mask_from_rgb(rgb, TABLE)[bottle].any()
-    assert bag_mask_from_rgb(rgb, TABLE, thresholds=LabelThresholds(max_chroma=None))[bottle].all()
+    assert bag_mask_from_rgb(rgb, TABLE, thresholds=LabelThresholds(max_chroma=None, bag_min_fraction=0))[bottle].all()
 
 
 def test_estimate_table_colour_reads_the_border():
@@ -204,3 +204,34 @@ def test_scaled_thresholds_keep_kernels_odd_and_areas_quadratic():
     assert s.dilate_px == 0
     assert s.min_component_px == 96 and s.bag_min_component_px == 640
     assert s.min_value == t.min_value and s.rim_hue == t.rim_hue
+
+
+def test_bag_mask_ignores_the_floor_beyond_the_table_edge():
+    """The overhead view shows a grey strip of floor past the table's edges: neutral like film, but not bag."""
+    rgb, truth = printed_bag(table_frame())
+    rgb[:, :5] = (72, 72, 73)
+    rgb[-4:] = (72, 72, 73)
+    truth[:, :5] = False
+    truth[-4:] = False
+    assert iou(bag_mask_from_rgb(rgb), truth) > 0.95
+
+
+def test_bag_mask_finds_a_tinted_printed_film():
+    """A pale blue film with dark blue stripes (the train2 bag) is bag, though far from neutral."""
+    rgb = table_frame()
+    truth = np.zeros(SHAPE, np.uint8)
+    cv2.ellipse(truth, (75, 62), (45, 32), 15, 0, 360, 1, -1)
+    truth = truth.astype(bool)
+    rgb[truth] = (0.85 * np.array((110, 165, 245)) + 0.15 * rgb[truth]).astype(np.uint8)
+    for y in range(30, 95, 12):
+        stripe = truth.copy()
+        stripe[: y - 2] = stripe[y + 2 :] = False
+        rgb[stripe] = (50, 75, 190)
+    assert iou(bag_mask_from_rgb(rgb), truth) > 0.95
+
+
+def test_bag_mask_drops_an_object_beside_the_bag():
+    rgb, truth = printed_bag(table_frame())
+    cv2.circle(rgb, (145, 100), 6, (235, 235, 235), -1)  # a white bottle cap, as pale as the film
+    assert iou(bag_mask_from_rgb(rgb), truth) > 0.95
+    assert bag_mask_from_rgb(rgb, thresholds=LabelThresholds(bag_min_fraction=0))[100, 145]

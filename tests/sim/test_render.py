@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from autobag_bt.perception.segmentation import SegClass
-from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, bag_mask_from_rgb, labels_from_uv
+from autobag_bt.perception.uv_labels import DEFAULT_THRESHOLDS, LabelThresholds, bag_mask_from_rgb, labels_from_uv
 from sim.physics.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL
 from sim.render.overhead import CLEAN_UV, SceneRenderer, UVStyle, material_class
 from tests.sim.demo_scene import bag_assets, demo_scene_xml, load_demo_scene
@@ -262,13 +262,17 @@ def test_harsher_uv_style_still_labels_the_rim(scene):
 
 
 def test_bag_mask_from_rgb_matches_the_ground_truth_bag():
+    # The demo scene's blue occluder lies on the bag; the default chroma bound admits
+    # tinted films as pale blue as it, so colour cannot tell them apart. The demo bag is
+    # white: a neutral-film bound keeps the occluder out.
+    thresholds = LabelThresholds(max_chroma=30.0)
     model, data = load_demo_scene(clutter=False)
     with SceneRenderer(model, data, width=W, height=H, seed=0) as r:
         for seed in (None, 4):
             if seed is not None:
                 crumple(model, data, seed)
             frames = r.render_all()
-            mask = bag_mask_from_rgb(frames.rgb)
+            mask = bag_mask_from_rgb(frames.rgb, thresholds=thresholds)
             assert iou(mask, frames.labels != SegClass.BACKGROUND) > 0.9
             labels = labels_from_uv(frames.uv, bag_mask=mask)
             assert iou(labels == SegClass.BAG, frames.labels == SegClass.BAG) > 0.85
