@@ -38,6 +38,11 @@ Scene requirements, checked when a renderer is made:
 
 Shadows are switched off per renderer (a render flag), so the XML may keep its lights'
 ``castshadow``; pass ``shadows=True`` for nicer, much slower video frames.
+
+Every frame may be rendered with an :class:`~sim.render.appearance.Appearance` (other
+lights, a slightly displaced camera, another film and table look) for domain
+randomisation; the same rewriting of the updated scene applies it, and the UV and label
+frames of such a render see the state from the same displaced camera.
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ import numpy as np
 
 from autobag_bt.perception.segmentation import SegClass
 from sim.physics.bag import FILM_MATERIAL, HANDLE_MATERIAL, RIM_MATERIAL
+from sim.render.appearance import DEFAULT_APPEARANCE, Appearance, rotation_matrix
 
 LABEL_COLOURS: dict[SegClass, tuple[float, float, float]] = {
     SegClass.BACKGROUND: (0.0, 0.0, 0.0),
@@ -164,6 +170,7 @@ class SceneRenderer:
         uv_style: Look of the UV frame.
         seed: Seed of the UV frame's randomness (glow strength, patchiness, noise).
         shadows: Render shadows in RGB frames (6-20x slower on CPU; for video only).
+        table: Name of the table geom, tinted by an :class:`Appearance` (none such: no tint).
 
     Raises:
         ValueError: If the scene lacks what the renderer needs; the message says what to
@@ -183,6 +190,7 @@ class SceneRenderer:
         uv_style: UVStyle | None = None,
         seed: int | None = None,
         shadows: bool = False,
+        table: str = "table",
     ) -> None:
         self.model = model
         self.data = data
@@ -217,6 +225,7 @@ class SceneRenderer:
             self._dark_flags[flag] = False
         self._noise_bank: np.ndarray | None = None
         self._geom_roles: list[SegClass] = []
+        self.table_geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, table)
 
     # ------------------------------------------------------------------ checks
 
@@ -292,9 +301,66 @@ class SceneRenderer:
             raise RuntimeError("SceneRenderer is closed")
         return self._renderer
 
-    def _update(self) -> None:
+    def _update(self, appearance: Appearance | None = None) -> np.random.Generator:
+        """Update the scene from ``data``, apply the look; returns the rng of this render's UV randomness."""
         self.renderer.update_scene(self.data, camera=self.camera_id, scene_option=self._option)
         self._geom_roles = self._roles()
+        if appearance is None or appearance == DEFAULT_APPEARANCE:
+            return self._rng
+        self._apply(appearance)
+        return self._rng if appearance.uv_seed is None else np.random.default_rng(appearance.uv_seed)
+
+    def _apply(self, look: Appearance) -> None:
+        """Rewrite the updated scene's lights, cameras and geoms to show ``look`` (the model is untouched)."""
+        scene = self.renderer.scene
+        colour = np.asarray(look.light_colour, dtype=np.float32)
+        for i in range(scene.nlight):
+            light = scene.lights[i]
+            if light.headlight:
+                gain = look.ambient * colour
+                light.ambient[:] = light.ambient * gain
+                light.diffuse[:] = light.diffuse * gain
+                light.specular[:] = light.specular * gain
+                continue
+            gain = look.key_intensity * colour
+            light.ambient[:] = light.ambient * colour
+            light.diffuse[:] = light.diffuse * gain
+            light.specular[:] = light.specular * gain
+            if look.light_dir is not None:
+                d = np.asarray(look.light_dir, dtype=np.float64)
+                light.dir[:] = d / np.linalg.norm(d)
+        if look.moves_camera:
+            self._move_camera(look)
+        tint = np.asarray(look.film_tint, dtype=np.float32)
+        table = np.asarray(look.table_tint, dtype=np.float32)
+        for i, cls in enumerate(self._geom_roles):
+            g = scene.geoms[i]
+            if cls == SegClass.BACKGROUND:
+                if self.table_geom >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.objid == self.table_geom:
+                    g.rgba[:3] = np.clip(g.rgba[:3] * table, 0.0, 1.0)
+                continue
+            g.rgba[:3] = np.clip(g.rgba[:3] * tint, 0.0, 1.0)
+            if look.film_alpha is not None:
+                g.rgba[3] = look.film_alpha
+            if look.film_specular is not None:
+                g.specular = look.film_specular
+            if look.film_shininess is not None:
+                g.shininess = look.film_shininess
+            if not look.show_print:
+                g.matid = -1  # no texture: a plain film of the (tinted) material colour
+
+    def _move_camera(self, look: Appearance) -> None:
+        """Displace both eyes of the scene camera rigidly: rotation in the camera's frame, then the shift."""
+        cams = self.renderer.scene.camera
+        centre = (np.asarray(cams[0].pos) + np.asarray(cams[1].pos)) / 2
+        forward, up = np.asarray(cams[0].forward, float), np.asarray(cams[0].up, float)
+        basis = np.column_stack([np.cross(forward, up), up, -forward])  # camera x, y, z in world
+        rot = basis @ rotation_matrix(look.camera_rotation) @ basis.T
+        shift = np.asarray(look.camera_shift, float)
+        for cam in (cams[0], cams[1]):
+            cam.pos[:] = centre + rot @ (np.asarray(cam.pos) - centre) + shift
+            cam.forward[:] = rot @ np.asarray(cam.forward)
+            cam.up[:] = rot @ np.asarray(cam.up)
 
     def _roles(self) -> list[SegClass]:
         """Class of every geom in the current scene.
@@ -324,7 +390,7 @@ class SceneRenderer:
     def _render_rgb(self) -> np.ndarray:
         return self._render(self._flags)
 
-    def _render_uv(self) -> np.ndarray:
+    def _render_uv(self, rng: np.random.Generator) -> np.ndarray:
         style = self.uv_style
         scene = self.renderer.scene
         spill = np.asarray(style.spill, dtype=np.float32)
@@ -335,7 +401,7 @@ class SceneRenderer:
             light.specular[:] = 0.0
         if scene.nlight == 0:
             spill = np.zeros(3, dtype=np.float32)
-        strength = {cls: self._rng.uniform(*style.glow_range) for cls in (SegClass.RIM, SegClass.HANDLE)}
+        strength = {cls: rng.uniform(*style.glow_range) for cls in (SegClass.RIM, SegClass.HANDLE)}
         paint = {SegClass.RIM: style.rim_colour, SegClass.HANDLE: style.handle_colour}
         for i, cls in enumerate(self._geom_roles):
             g = scene.geoms[i]
@@ -357,25 +423,28 @@ class SceneRenderer:
                 g.rgba[:3] = paint[cls]
                 g.emission = strength[cls]
         img = self._render(self._dark_flags)
-        return self._degrade(img)
+        return self._degrade(img, rng)
 
-    def _degrade(self, img: np.ndarray) -> np.ndarray:
+    def _degrade(self, img: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Uneven glow and sensor noise, with OpenCV's saturating uint8 arithmetic."""
         style = self.uv_style
         if style.patchiness > 0:
             cells_x = max(1, style.patch_cells)
             cells_y = max(1, round(cells_x * self.height / self.width))
-            coarse = self._rng.uniform(1.0 - style.patchiness, 1.0, size=(cells_y + 1, cells_x + 1)).astype(np.float32)
+            coarse = rng.uniform(1.0 - style.patchiness, 1.0, size=(cells_y + 1, cells_x + 1)).astype(np.float32)
             gain = cv2.resize(coarse, (self.width, self.height), interpolation=cv2.INTER_LINEAR)
             img = cv2.multiply(img, cv2.merge([gain, gain, gain]), dtype=cv2.CV_8U)
         if style.blur_sigma > 0:
             img = cv2.GaussianBlur(img, (0, 0), style.blur_sigma)
-        if style.noise_sigma > 0:
+        if style.noise_sigma > 0 and rng is not self._rng:  # a look's own seed: noise of its own
+            noise = np.round(rng.standard_normal(img.shape, dtype=np.float32) * style.noise_sigma).astype(np.int16)
+            img = cv2.add(img, noise, dtype=cv2.CV_8U)
+        elif style.noise_sigma > 0:
             if self._noise_bank is None:
                 shape = (self.height + _NOISE_PAD, self.width + _NOISE_PAD, 3)
                 noise = self._rng.standard_normal(shape, dtype=np.float32) * style.noise_sigma
                 self._noise_bank = np.round(noise).astype(np.int16)
-            y, x = self._rng.integers(0, _NOISE_PAD + 1, size=2)
+            y, x = rng.integers(0, _NOISE_PAD + 1, size=2)
             img = cv2.add(img, self._noise_bank[y : y + self.height, x : x + self.width], dtype=cv2.CV_8U)
         return img
 
@@ -399,26 +468,35 @@ class SceneRenderer:
         code = (img[..., 0] >> 7) | ((img[..., 1] >> 7) << 1) | ((img[..., 2] >> 7) << 2)
         return _DECODE[code]
 
-    def rgb(self) -> np.ndarray:
-        """The frame under regular light, ``(H, W, 3)`` uint8."""
-        self._update()
+    def rgb(self, appearance: Appearance | None = None) -> np.ndarray:
+        """The frame under regular light, ``(H, W, 3)`` uint8, with ``appearance``'s look if given."""
+        self._update(appearance)
         return self._render_rgb()
 
-    def uv(self) -> np.ndarray:
+    def uv(self, appearance: Appearance | None = None) -> np.ndarray:
         """The frame under UV light, ``(H, W, 3)`` uint8: dark, rim glowing red, handles green."""
-        self._update()
-        return self._render_uv()
+        rng = self._update(appearance)
+        return self._render_uv(rng)
 
-    def labels(self) -> np.ndarray:
+    def labels(self, appearance: Appearance | None = None) -> np.ndarray:
         """Ground-truth class map, ``(H, W)`` uint8 of :class:`SegClass` values, occlusion included."""
-        self._update()
+        self._update(appearance)
         return self._render_labels()
 
-    def render_all(self) -> Frames:
-        """RGB, UV and labels of the current state from one scene update."""
-        self._update()
+    def render_all(self, appearance: Appearance | None = None) -> Frames:
+        """RGB, UV and labels of the current state from one scene update, all with ``appearance``'s look.
+
+        Args:
+            appearance: The look (lights, camera pose, film, table); ``None`` or
+                :data:`~sim.render.appearance.DEFAULT_APPEARANCE`: the model's.
+
+        Returns:
+            The three frames; the labels follow the look's camera pose.
+
+        """
+        rng = self._update(appearance)
         rgb = self._render_rgb()
-        uv = self._render_uv()
+        uv = self._render_uv(rng)
         labels = self._render_labels()
         return Frames(rgb=rgb, uv=uv, labels=labels)
 
