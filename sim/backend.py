@@ -8,8 +8,9 @@ primitives from :mod:`sim.skills`, the overhead frames from
 contract: a primitive's failures are outcomes, never exceptions, and the grippers go
 home after a failed one. It also implements
 :class:`~autobag_bt.robot.capabilities.GroundTruth` (trials on it are judged
-automatically), :class:`~autobag_bt.robot.capabilities.MotionSource` and
-:class:`~autobag_bt.robot.capabilities.TrialInfo`.
+automatically), :class:`~autobag_bt.robot.capabilities.MotionSource`,
+:class:`~autobag_bt.robot.capabilities.TrialInfo` and
+:class:`~autobag_bt.robot.capabilities.AppearanceRandomiser` (data collection).
 
 Trials are seeded: :meth:`MujocoBackend.reset` builds the initial bag state of one of the
 paper's tiers from the seed alone (same seed, same trial). Physics faults never escape:
@@ -39,6 +40,7 @@ from sim.physics.control import CancelledError, GraspLostError, PlanningError
 from sim.physics.monitor import PhysicsError
 from sim.physics.scene import camera_model
 from sim.physics.world import Physics
+from sim.render.appearance import Appearance
 from sim.render.overhead import SceneRenderer
 from sim.render.recorder import MotionRecorder
 from sim.skills import skill_for
@@ -161,12 +163,24 @@ class MujocoBackend:
         self._render_seed = seed
         return self.observe()
 
-    def observe(self, *, uv: bool = False, ground_truth: bool = False) -> Observation:
-        """Render the overhead camera (and the UV frame and ground-truth labels when asked)."""
+    def observe(
+        self, *, uv: bool = False, ground_truth: bool = False, appearance: Appearance | None = None
+    ) -> Observation:
+        """Render the overhead camera (and the UV frame and ground-truth labels when asked).
+
+        Args:
+            uv: Also render the UV-light frame.
+            ground_truth: Also render the exact label map.
+            appearance: Render with this look (:class:`~sim.render.appearance.Appearance`;
+                for data collection only: its camera pose error is not in :attr:`camera`).
+        """
         if not self._reset_done:
             self.reset()
         r = self._get_renderer()
-        if uv or ground_truth:
+        if appearance is not None:
+            frames = r.render_all(appearance)
+            rgb, uvf, labels = frames.rgb, frames.uv, frames.labels
+        elif uv or ground_truth:
             frames = r.render_all()
             rgb, uvf, labels = frames.rgb, frames.uv, frames.labels
         else:
@@ -181,6 +195,11 @@ class MujocoBackend:
         )
         self._index += 1
         return obs
+
+    def observe_randomised(self, seed: int) -> tuple[Observation, dict[str, Any]]:
+        """The current state with a look drawn from ``seed``: RGB, UV and ground truth, and the look's fields."""
+        look = Appearance.sample(np.random.default_rng(seed))
+        return self.observe(uv=True, ground_truth=True, appearance=look), look.to_dict()
 
     def execute(self, primitive: Primitive, cancel: CancelToken) -> Outcome:
         """Run one primitive physically; never raises for failures of the motion or the physics."""

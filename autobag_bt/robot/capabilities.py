@@ -10,6 +10,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from autobag_bt.robot.backend import Observation
+
 
 @runtime_checkable
 class MotionSource(Protocol):
@@ -62,4 +64,24 @@ class TrialInfo(Protocol):
 
     def trial_info(self) -> dict[str, Any]:
         """JSON-friendly facts of the current trial (empty if none)."""
+        ...
+
+
+@runtime_checkable
+class AppearanceRandomiser(Protocol):
+    """Optional capability: frames of the current state under a randomised look (domain randomisation).
+
+    A simulator can render the same state with other lights, film and table colours and a
+    slightly displaced camera; a data collector asks for a few such views per state so a
+    model trained on them sees the unseen bag. A real cell has one look (not asked).
+    """
+
+    def observe_randomised(self, seed: int) -> tuple[Observation, dict[str, Any]]:
+        """The current state rendered with a look drawn from ``seed``.
+
+        Returns:
+            The observation (``rgb``, ``uv`` and, where known, ``labels`` of that look;
+            its ``camera`` is the undisturbed one) and the look's fields, JSON-friendly,
+            for the data set's manifest. The same state and seed give the same frames.
+        """
         ...
