@@ -244,7 +244,7 @@ class PaintedBackend(ScriptedBackend):
     Every ``seed`` resets to ``initial``. ``interrupt_after`` sends this process SIGINT
     (a Ctrl-C, which Python raises in the main thread) when that many primitives were
     executed, and then runs the primitive on; ``delay`` sleeps in every
-    primitive (a slow robot, for kill tests). ``render_appearances`` returns the state
+    primitive (a slow robot, for kill tests). ``observe_randomised`` returns the state
     again with a darker regular frame (a simulator's randomised look).
     """
 
@@ -274,11 +274,10 @@ class PaintedBackend(ScriptedBackend):
             threading.Event().wait(self.delay)
         return super().execute(primitive, cancel)
 
-    def render_appearances(
-        self, n: int, rng: np.random.Generator, *, uv: bool = True, ground_truth: bool = True
-    ) -> list[Observation]:
-        obs = self.observe(uv=uv, ground_truth=ground_truth)
-        return [dataclasses.replace(obs, rgb=(obs.rgb * rng.uniform(0.6, 0.9)).astype(np.uint8)) for _ in range(n)]
+    def observe_randomised(self, seed: int) -> tuple[Observation, dict[str, Any]]:
+        gain = float(np.random.default_rng(seed).uniform(0.6, 0.9))
+        obs = self.observe(uv=True, ground_truth=True)
+        return dataclasses.replace(obs, rgb=(obs.rgb * gain).astype(np.uint8)), {"gain": gain}
 
 
 def painted_states() -> dict[str, np.ndarray]:

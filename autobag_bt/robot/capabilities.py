@@ -69,15 +69,19 @@ class TrialInfo(Protocol):
 
 @runtime_checkable
 class AppearanceRandomiser(Protocol):
-    """Optional capability: render the current state again, each time with another look.
+    """Optional capability: frames of the current state under a randomised look (domain randomisation).
 
-    A simulator can light, colour and frame one bag state many ways; a real camera sees
-    each state once. Data collection (``autobag-bt collect --renders N``) uses it to
-    widen the training set beyond what the robot's motion alone reaches.
+    A simulator can render the same state with other lights, film and table colours and a
+    slightly displaced camera; a data collector asks for a few such views per state so a
+    model trained on them sees the unseen bag. A real cell has one look (not asked).
     """
 
-    def render_appearances(
-        self, n: int, rng: np.random.Generator, *, uv: bool = True, ground_truth: bool = True
-    ) -> list[Observation]:
-        """``n`` frames of the current state, each with an appearance drawn from ``rng``."""
+    def observe_randomised(self, seed: int) -> tuple[Observation, dict[str, Any]]:
+        """The current state rendered with a look drawn from ``seed``.
+
+        Returns:
+            The observation (``rgb``, ``uv`` and, where known, ``labels`` of that look;
+            its ``camera`` is the undisturbed one) and the look's fields, JSON-friendly,
+            for the data set's manifest. The same state and seed give the same frames.
+        """
         ...

@@ -299,7 +299,6 @@ class QueueSink:
         backend: The episode's backend (for the extra renders, where it can make them).
         episode: The episode.
         renders: Renders of each state.
-        rng: Generator of the extra renders' appearance.
     """
 
     def __init__(
@@ -308,13 +307,11 @@ class QueueSink:
         backend: Any,
         episode: Episode,
         renders: int,
-        rng: np.random.Generator,
     ) -> None:
         self.messages = messages
         self.backend = backend
         self.episode = episode
         self.renders = renders
-        self.rng = rng
         self.labeller = UVPerception()
         self.kept: set[int] = set()
 
@@ -325,10 +322,12 @@ class QueueSink:
         if step in self.kept:
             return 0
         history = [r.primitive.kind for r in moved]
-        frames = [observation]
-        if self.renders > 1:
-            frames += self.backend.render_appearances(self.renders - 1, self.rng, uv=True, ground_truth=True)
-        for index, frame in enumerate(frames):
+        frames: list[tuple[Observation, dict[str, Any]]] = [(observation, {})]
+        for index in range(1, self.renders):  # the same state, other looks, each seeded by its sample's name
+            seed = int(np.random.SeedSequence([self.episode.seed, step, index]).generate_state(1)[0])
+            frame, look = self.backend.observe_randomised(seed)
+            frames.append((frame, {"look": look, "look_seed": seed}))
+        for index, (frame, extra) in enumerate(frames):
             if frame.uv is None:
                 raise ValueError("the backend gave no UV frame: data collection needs UV lights")
             sample = Sample(
@@ -341,7 +340,7 @@ class QueueSink:
                 uv=frame.uv,
                 labels=self.labeller.segment(frame),
                 truth=frame.labels,
-                extra={"tier": self.episode.tier},
+                extra={"tier": self.episode.tier, **extra},
             )
             self.messages.put(("sample", sample))
         self.kept.add(step)
@@ -385,7 +384,7 @@ class _Worker:
             return {**line, "status": "interrupted", "wall_s": round(time.time() - t0, 1)}
         except Exception as e:  # e.g. no state of the drawn tier for this seed: the next seed goes on
             return {**line, "status": "reset_failed", "message": f"{type(e).__name__}: {e}"}
-        sink = QueueSink(self.messages, backend, episode, cfg.renders, np.random.default_rng([episode.seed, 1]))
+        sink = QueueSink(self.messages, backend, episode, cfg.renders)
         executor = PrimitiveExecutor(backend)
         try:
             ctx = Context(
