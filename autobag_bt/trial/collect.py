@@ -255,7 +255,8 @@ def check_collect(cfg: CollectConfig) -> dict[str, Any]:
                 opts.from_options(config_cls, {**cfg.backend_options, "bag": bag, "seed": cfg.seed, **tiered})
             except opts.OptionError as e:
                 raise TrialSetupError(str(e).replace("option bag", "--bags").replace("option tier", "--tiers")) from e
-    if cfg.renders > 1 and not issubclass(backend_cls, AppearanceRandomiser):
+    can_randomise = isinstance(backend_cls, type) and issubclass(backend_cls, AppearanceRandomiser)
+    if cfg.renders > 1 and not can_randomise:
         raise TrialSetupError(
             f"--renders {cfg.renders}: backend '{cfg.backend}' cannot render a state again with another "
             "appearance (a real camera sees each state once); valid: --renders 1"

@@ -16,7 +16,7 @@ from autobag_bt.perception.dataset import Dataset
 from autobag_bt.robot import registry as backend_registry
 from autobag_bt.trial.collect import EPISODES, CollectConfig, check_collect, collect
 from autobag_bt.trial.compose import TrialSetupError
-from tests.doubles import PAINTED_TRANSITIONS, BackendEntryPoint, PaintedBackend, painted_states
+from tests.doubles import PAINTED_TRANSITIONS, BackendEntryPoint, DoubleConfig, PaintedBackend, painted_states
 
 ROOT = Path(__file__).resolve().parents[2]
 TREE = str(ROOT / "trees" / "collect.yaml")
@@ -186,16 +186,39 @@ def test_a_killed_collection_resumes_with_no_lost_duplicated_or_corrupt_sample(t
         assert sample.rgb.shape == (256, 256, 3) and sample.labels.shape == (256, 256)
 
 
-def test_renders_beyond_the_first_come_from_the_backend(tmp_path, painted):
+class PaintedClass(PaintedBackend):
+    """The painted double as a backend class (the capability check looks at the class)."""
+
+    Config = DoubleConfig
+
+    def __init__(self, config: DoubleConfig) -> None:
+        super().__init__(painted_states(), "flat", transitions=PAINTED_TRANSITIONS)
+
+
+class ClassEntryPoint:
+    def __init__(self, cls):
+        self.cls = cls
+
+    def load(self):
+        return self.cls
+
+
+def test_renders_beyond_the_first_come_from_the_backend(tmp_path, monkeypatch):
+    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"painted": ClassEntryPoint(PaintedClass)})
     out = tmp_path / "data"
     collect(config(out, bags=("train1",), pairs_per_bag=6, renders=2), status=None)
     data = Dataset(out)
     assert sorted({e.render for e in data.entries}) == [0, 1]
     by_state: dict[str, list] = {}
     for e in data.entries:
-        by_state.setdefault(e.state, []).append(data.load(e))
+        by_state.setdefault(e.state, []).append(e)
     for a, b in by_state.values():
-        assert np.array_equal(a.truth, b.truth) and not np.array_equal(a.rgb, b.rgb)
+        sa, sb = data.load(a), data.load(b)
+        assert np.array_equal(sa.truth, sb.truth) and not np.array_equal(sa.rgb, sb.rgb)
+        assert "look" in b.extra and "look" not in a.extra  # the render's look is in the manifest
+    again = tmp_path / "again"
+    collect(config(again, bags=("train1",), pairs_per_bag=6, renders=2), status=None)
+    assert [e.extra for e in Dataset(again).entries] == [e.extra for e in data.entries]  # looks are seeded
 
 
 @pytest.mark.parametrize(
@@ -220,15 +243,7 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path, painted, kw, 
     assert painted.made == []
 
 
-def test_renders_need_a_backend_that_can_render_again(tmp_path, monkeypatch):
-    class OneLook(BackendEntryPoint):
-        pass
-
-    monkeypatch.setattr(
-        backend_registry,
-        "registered_backends",
-        lambda: {"painted": OneLook(lambda **o: None)},
-    )
+def test_renders_need_a_backend_that_can_render_again(tmp_path, painted):
     with pytest.raises(TrialSetupError, match="--renders 2: backend 'painted' cannot render"):
         check_collect(config(tmp_path / "d", renders=2))
 
@@ -237,7 +252,7 @@ def test_a_tree_without_capture_collects_nothing_and_is_refused(tmp_path, painte
     tree = tmp_path / "t.yaml"
     tree.write_text("version: 1\ntree: {type: Success, name: nothing}\n")
     with pytest.raises(TrialSetupError, match="no CaptureSample"):
-        check_collect(config(tmp_path / "d", tree=str(tree)))
+        check_collect(config(tmp_path / "d", tree=str(tree), parameters={}))
 
 
 def test_resume_with_other_settings_is_refused_naming_the_setting(tmp_path, painted):
