@@ -270,6 +270,28 @@ class Protocol:
 
 
 @dataclass(frozen=True)
+class PerceptionTrainingParams:
+    """Training of the perception U-Net (Appendix, "Details of Perception Model").
+
+    Attributes:
+        batch_size: Frames a batch.
+        lr: Adam's learning rate (the paper names Adam).
+        weight_decay: Adam's L2 weight decay.
+        val_fraction: Share of the bag states held out for validation (80/20 by bag
+            state: every render of a state on one side).
+        epochs: Training epochs (``autobag-bt train --epochs``). Not in the paper; the
+            best epoch by validation IoU is kept, so more epochs only cost time.
+
+    """
+
+    batch_size: int = 8
+    lr: float = 5e-4
+    weight_decay: float = 1e-6
+    val_fraction: float = 0.2
+    epochs: int = 30
+
+
+@dataclass(frozen=True)
 class Parameters:
     """All paper parameters, grouped by primitive."""
 
@@ -286,6 +308,7 @@ class Parameters:
     insert: InsertParams = field(default_factory=InsertParams)
     lift: LiftParams = field(default_factory=LiftParams)
     protocol: Protocol = field(default_factory=Protocol)
+    perception_training: PerceptionTrainingParams = field(default_factory=PerceptionTrainingParams)
 
     def replace(self, group: str, **changes: float) -> Parameters:
         """Return a copy with fields of one group changed.
