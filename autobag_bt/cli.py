@@ -1,4 +1,4 @@
-"""``autobag-bt``: validate, draw, run and list behaviour trees.
+"""``autobag-bt``: validate, draw, run and list behaviour trees; train and measure the perception model.
 
 Exit codes: 0 ok (for ``run``: the tree ended in SUCCESS; for ``evaluate``: every trial
 was judged), 1 run failure (the tree ended in FAILURE, was interrupted, timed out or the
@@ -12,6 +12,7 @@ written.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import traceback
@@ -22,6 +23,8 @@ from typing import Any
 import py_trees
 
 from autobag_bt import __version__
+from autobag_bt.perception.dataset import Dataset, DatasetError
+from autobag_bt.perception.dataset import split as split_by_state
 from autobag_bt.robot import options as opts
 from autobag_bt.robot.registry import UnknownBackendError, backend_class
 from autobag_bt.tree.catalogue import catalogue_markdown, catalogue_text, parameters_markdown
@@ -81,6 +84,11 @@ def _option_value(text: str) -> str:
 def _parse_options(items: list[str]) -> dict[str, str]:
     """``--option KEY=VALUE`` pairs (:func:`_option_value`)."""
     return _pairs(items, "--option", "KEY=VALUE", _option_value)
+
+
+def _parse_perception_options(items: list[str]) -> dict[str, str]:
+    """``--perception-option KEY=VALUE`` pairs, values as written (the model's factory converts them)."""
+    return _pairs(items, "--perception-option", "KEY=VALUE", str)
 
 
 def _int_at_least(least: int) -> Callable[[str], int]:
@@ -196,6 +204,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         tree=args.file,
         backend=args.backend,
         perception=args.perception,
+        perception_options=_parse_perception_options(args.perception_option),
         seed=args.seed,
         out=Path(args.out) if args.out else None,
         time_limit=args.time_limit,
@@ -226,6 +235,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         tree=args.file,
         backend=args.backend,
         perception=args.perception,
+        perception_options=_parse_perception_options(args.perception_option),
         time_limit=args.time_limit,
         parameters=_parse_sets(args.set),
         backend_options=_backend_options(args),
@@ -253,12 +263,111 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return EXIT_OK if summary.errors == 0 else EXIT_RUN_FAILURE
 
 
+def _learning() -> tuple[Any, Any, Any]:
+    """The torch-based perception modules ``(train, evaluate, learned)``, imported on first use.
+
+    Torch is the optional ``learn`` extra: the other commands neither need it nor pay
+    the second its import takes.
+    """
+    try:
+        from autobag_bt.perception import evaluate, learned, train
+    except ModuleNotFoundError as e:
+        raise BadInputError(f"needs {e.name}: pip install 'autobag-bt[learn]' (torch==2.13.0, CPU build)") from e
+    return train, evaluate, learned
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """Train the perception U-Net on a collected dataset; write MODEL_DIR (checkpoint, best model, figures)."""
+    training, _, _ = _learning()
+    cfg = training.TrainConfig(
+        data=Path(args.data),
+        out=Path(args.out),
+        epochs=args.epochs,
+        seed=args.seed,
+        width=args.width,
+        depth=args.depth,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        augment=args.augment,
+        threads=args.threads,
+        resume=args.resume,
+    )
+    try:
+        card = training.train(cfg)
+    except training.TrainingError as e:
+        raise BadInputError(str(e)) from e
+    except KeyboardInterrupt:
+        print(
+            f"autobag-bt train: interrupted; {args.out} holds the last finished epoch: continue with --resume",
+            file=sys.stderr,
+        )
+        return EXIT_RUN_FAILURE
+    mean = card["val_rim_handle_mean"]
+    print(
+        f"model: {Path(args.out) / 'model.pt'} (epoch {card['best_epoch']} of {card['training']['epochs']}, "
+        f"validation rim+handle IoU {'n/a' if mean is None else f'{mean:.3f}'}, "
+        f"{card['training']['train_seconds']:.0f} s)"
+    )
+    return EXIT_OK
+
+
+def cmd_eval_perception(args: argparse.Namespace) -> int:
+    """Per-class IoU of a trained model on a dataset, against its UV labels (and the simulator's truth if kept)."""
+    if args.json is not None:
+        try:
+            check_output_file(Path(args.json), f"--json {args.json}")
+        except OutputDirError as e:
+            raise BadInputError(str(e)) from e
+    try:
+        data = Dataset(Path(args.data))
+    except DatasetError as e:
+        raise BadInputError(str(e)) from e
+    if not len(data):
+        raise BadInputError(f"{args.data}: the dataset has no complete sample")
+    _, evaluation, learned = _learning()
+    try:
+        model = learned.UNetPerception(args.model, threads=args.threads)
+    except (LookupError, ValueError) as e:
+        raise BadInputError(str(e)) from e
+    trained_on = model.card.get("training", {})
+    split = args.split
+    if split == "auto":
+        same = trained_on.get("data") == str(Path(args.data).resolve())
+        split = "val" if same else "all"
+    fraction = trained_on.get("val_fraction", 0.2)
+    train_entries, val_entries = split_by_state(data.entries, fraction)
+    entries = {"all": data.entries, "val": val_entries, "train": train_entries}[split]
+    if not entries:
+        raise BadInputError(f"{args.data}: no samples in the '{split}' split")
+    reports = evaluation.evaluate_dataset(model.predict, data, entries)
+    print(f"model {model.weights} (sha256 {model.sha256[:12]}) on {args.data}, split '{split}': {len(entries)} frames")
+    for ref, report in reports.items():
+        what = "UV labels" if ref == "labels" else "simulator ground truth"
+        print(report.table(f"against the {what}:"))
+    if args.json is not None:
+        body = {
+            "model": model.describe(),
+            "data": str(Path(args.data).resolve()),
+            "split": split,
+            "frames": len(entries),
+            "bags": sorted({e.bag for e in entries}),
+            **{f"against_{ref}": r.to_dict() for ref, r in reports.items()},
+        }
+        Path(args.json).write_text(json.dumps(body, indent=2, sort_keys=True) + "\n")
+        print(f"written: {args.json}")
+    return EXIT_OK
+
+
 TIME_LIMIT_HELP = (
     "wall-time limit in seconds (> 0){each} of the trial after the reset: the span result.json reports as "
     "duration_s (the reset's own time is reset_s); a trial that reaches it ends as 'timeout'"
 )
 OPTION_HELP = (
     "backend option, repeatable; '--option help' lists the backend's options with type, unit, default and range"
+)
+
+PERCEPTION_OPTION_HELP = (
+    "perception model option, repeatable; for 'unet': model=MODEL_DIR (default: the shipped model), threads=N"
 )
 
 
@@ -314,6 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
         "trial.mp4 (refused if RUN_DIR holds anything else)",
     )
     r.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle' (simulation only)")
+    r.add_argument("--perception-option", action="append", default=[], metavar="KEY=VALUE", help=PERCEPTION_OPTION_HELP)
     r.add_argument("--bag", default=None, help="bag name for the simulator (train1..train4, test)")
     r.add_argument("--tier", type=int, choices=(1, 2, 3), default=None, help="initial-state tier (simulator)")
     r.add_argument("--time-limit", type=_seconds, default=None, metavar="S", help=TIME_LIMIT_HELP.format(each=""))
@@ -327,6 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("file", metavar="FILE", nargs="?", help="the tree (optional with --option help)")
     e.add_argument("--backend", default="mujoco", help="registered backend name (default: mujoco)")
     e.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle'")
+    e.add_argument("--perception-option", action="append", default=[], metavar="KEY=VALUE", help=PERCEPTION_OPTION_HELP)
     e.add_argument("--bag", default=None, help="bag name (train1..train4, test)")
     e.add_argument("--tiers", type=int, nargs="+", default=[1, 2, 3], choices=(1, 2, 3), help="tiers (default: 1 2 3)")
     e.add_argument("--seeds", type=_positive_int, default=10, help="trials per tier, >= 1 (default: 10)")
@@ -353,6 +464,43 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a tree parameter")
     e.add_argument("--option", action="append", default=[], metavar="KEY=VALUE", help=OPTION_HELP)
     e.set_defaults(func=cmd_evaluate, parser=e, tier=None)  # the sweep sets each trial's tier
+
+    t = sub.add_parser("train", help="train the perception U-Net on a collected dataset", description=cmd_train.__doc__)
+    t.add_argument("data", metavar="DATA", help="dataset directory (autobag-bt collect)")
+    t.add_argument("--out", required=True, metavar="MODEL_DIR", help="model directory, new or empty unless --resume")
+    t.add_argument("--epochs", type=_positive_int, default=None, help="epochs in all, >= 1 (default: 30)")
+    t.add_argument("--seed", type=_non_negative_int, default=None, help="seed of weights, shuffling, augmentation")
+    t.add_argument("--width", type=_positive_int, default=None, help="U-Net channels at full resolution (default 8)")
+    t.add_argument("--depth", type=_positive_int, default=None, help="U-Net down-sampling levels (default 4)")
+    t.add_argument("--batch-size", type=_positive_int, default=None, help="frames a batch (default: the paper's 8)")
+    t.add_argument("--lr", type=float, default=None, help="Adam learning rate (default: the paper's 5e-4)")
+    t.add_argument(
+        "--augment",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="random flips and brightness/contrast jitter of training frames (default: on)",
+    )
+    t.add_argument("--threads", type=_non_negative_int, default=0, help="torch CPU threads; 0: every core (default)")
+    t.add_argument(
+        "--resume", action="store_true", help="continue from MODEL_DIR/checkpoint.pt (its settings, up to --epochs)"
+    )
+    t.set_defaults(func=cmd_train)
+
+    ev = sub.add_parser(
+        "eval-perception", help="per-class IoU of a trained model on a dataset", description=cmd_eval_perception.__doc__
+    )
+    ev.add_argument("model", metavar="MODEL", help="model directory (autobag-bt train) or its model.pt")
+    ev.add_argument("data", metavar="DATA", help="dataset directory")
+    ev.add_argument(
+        "--split",
+        choices=("auto", "val", "train", "all"),
+        default="auto",
+        help="which samples: the validation or training bag states of the model's split, or all; "
+        "auto (default): val if DATA is the model's training data, else all",
+    )
+    ev.add_argument("--json", metavar="OUT", default=None, help="also write the report as JSON to OUT")
+    ev.add_argument("--threads", type=_non_negative_int, default=1, help="torch CPU threads (default 1; 0: every core)")
+    ev.set_defaults(func=cmd_eval_perception)
     return p
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from autobag_bt.params import PAPER
 from autobag_bt.perception.registry import load_model, registered_models
+from autobag_bt.perception.segmentation import SegmentationModel
 from autobag_bt.perception.service import PerceptionService
 from autobag_bt.robot import options as opts
 from autobag_bt.robot.capabilities import GroundTruth, TrialInfo
@@ -48,6 +49,8 @@ class TrialConfig:
         tree: Tree file.
         backend: Registered backend name.
         perception: Perception model name; required (the oracle is never a default).
+        perception_options: Keyword options of the model's factory (e.g. ``model`` for
+            ``unet``: a model directory), strings as given on the command line.
         seed: Seed of the scene and of sampled grasp points (an integer >= 0).
         out: Run directory, new or empty; default a new ``runs/<date-time>``.
         time_limit: Wall-time limit (s, > 0) of the trial after the reset: from the tree's
@@ -63,6 +66,7 @@ class TrialConfig:
     tree: str
     backend: str = "mujoco"
     perception: str | None = None
+    perception_options: dict[str, Any] = field(default_factory=dict)
     seed: int | None = None
     out: Path | None = None
     time_limit: float | None = None
@@ -174,6 +178,7 @@ def check_trial(cfg: TrialConfig, *, check_out: bool = True) -> TrialPlan:
             load_model(cfg.perception)  # raises, saying which models are registered
         except LookupError as e:
             raise TrialSetupError(str(e)) from e
+    make_model(cfg)  # a missing or unreadable model file is bad input too, found before the backend is built
     if "seed" in cfg.backend_options:
         raise TrialSetupError("--option seed: give the seed with --seed, which seeds the grasp sampling too")
     options = dict(cfg.backend_options)
@@ -196,6 +201,21 @@ def check_trial(cfg: TrialConfig, *, check_out: bool = True) -> TrialPlan:
     return TrialPlan(root, backend_cls, config, {k: getattr(config, k) for k in options})
 
 
+def make_model(cfg: TrialConfig) -> SegmentationModel:
+    """The trial's perception model, made by its registered factory with ``cfg.perception_options``.
+
+    Raises:
+        TrialSetupError: If no model has that name, or its factory refuses the options
+            (an unknown option, a missing or unreadable model file).
+    """
+    try:
+        return load_model(cfg.perception or "", **cfg.perception_options)
+    except TypeError as e:
+        raise TrialSetupError(f"--perception-option: perception model '{cfg.perception}' refused them: {e}") from e
+    except (LookupError, ValueError, OSError) as e:
+        raise TrialSetupError(f"perception model '{cfg.perception}': {e}") from e
+
+
 def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[RunResult, Path]:
     """Run one trial and write its run directory.
 
@@ -211,10 +231,7 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
             moved or been written then.
     """
     plan = check_trial(cfg)
-    try:
-        model = load_model(cfg.perception or "")
-    except LookupError as e:
-        raise TrialSetupError(str(e)) from e
+    model = make_model(cfg)
     try:
         backend = plan.backend_class(plan.config)
     except (TypeError, ValueError, KeyError) as e:  # e.g. a film the bag's geometry does not allow
@@ -231,6 +248,7 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
         "backend": cfg.backend,
         "seed": cfg.seed,
         "perception": cfg.perception,
+        **({"perception_model": model.describe()} if callable(getattr(model, "describe", None)) else {}),
         **plan.options,
         "backend_config": opts.to_dict(config),
         "time_limit_s": cfg.time_limit,  # bounds duration_s: the trial after the reset
