@@ -254,12 +254,14 @@ def _normalise(x: torch.Tensor, arch: Architecture) -> torch.Tensor:
     return (x - torch.tensor(arch.mean).view(1, 3, 1, 1)) / torch.tensor(arch.std).view(1, 3, 1, 1)
 
 
-def _batch(rgb: np.ndarray, labels: np.ndarray, idx: Sequence[int]) -> tuple[torch.Tensor, torch.Tensor]:
+def to_batch(rgb: np.ndarray, labels: np.ndarray, idx: Sequence[int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Frames ``idx`` of ``rgb`` as ``(B, 3, H, W)`` floats in ``[0, 1]`` and their labels as ``(B, H, W)`` longs."""
     x = torch.from_numpy(rgb[idx]).permute(0, 3, 1, 2).float().div_(255.0)
     return x, torch.from_numpy(labels[idx]).long()
 
 
-def _logits(net: UNet, x: torch.Tensor) -> torch.Tensor:
+def padded_logits(net: UNet, x: torch.Tensor) -> torch.Tensor:
+    """Logits of ``(B, 3, H, W)`` frames in ``[0, 1]``: normalised, padded for the net, cropped back to ``H x W``."""
     xp, (h, w) = pad_to_multiple(_normalise(x, net.arch), 2**net.arch.depth)
     return net(xp)[..., :h, :w]
 
@@ -270,8 +272,8 @@ def _validate(net: UNet, rgb: np.ndarray, labels: np.ndarray, batch: int) -> tup
     losses = []
     with torch.inference_mode():
         for i in range(0, len(rgb), batch):
-            x, y = _batch(rgb, labels, range(i, min(i + batch, len(rgb))))
-            logits = _logits(net, x)
+            x, y = to_batch(rgb, labels, range(i, min(i + batch, len(rgb))))
+            logits = padded_logits(net, x)
             losses.append(float(soft_dice_loss(logits, y)) * len(x))
             cm += confusion(logits.argmax(dim=1).numpy(), y.numpy())
     return sum(losses) / len(rgb), IouReport.from_confusion(cm, len(rgb))
@@ -380,10 +382,10 @@ def train(
         total = 0.0
         bar = tqdm(batches, desc=f"epoch {epoch}/{plan.epochs}", unit="batch", file=progress, disable=progress is None)
         for idx in bar:
-            x, y = _batch(train_rgb, train_labels, idx)
+            x, y = to_batch(train_rgb, train_labels, idx)
             if s["augment"]:
                 x, y = _augment(x, y, g)
-            loss = soft_dice_loss(_logits(net, x), y)
+            loss = soft_dice_loss(padded_logits(net, x), y)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
