@@ -65,6 +65,8 @@ PREDICTIONS = "predictions.png"
 CHECKPOINT_FORMAT = 1
 OUTPUTS = (CHECKPOINT, WEIGHTS, CARD, CURVE, PREDICTIONS)
 """The files a training run writes in its model directory."""
+HELD_OUT_BAG = "test"
+"""The bag no model trains on: the unseen bag of the perception and trial benchmarks."""
 _SETTINGS = ("seed", "width", "depth", "batch_size", "lr", "weight_decay", "val_fraction", "augment")
 """Settings a resumed run takes from its checkpoint (giving another value is refused)."""
 
@@ -169,6 +171,10 @@ def check(cfg: TrainConfig) -> Plan:
         raise TrainingError(str(e)) from e
     if not len(data):
         raise TrainingError(f"{cfg.data}: the dataset has no complete sample")
+    if HELD_OUT_BAG in data.bags():
+        raise TrainingError(
+            f"{cfg.data}: holds samples of the held-out bag '{HELD_OUT_BAG}', which is for eval-perception only"
+        )
     out = Path(cfg.out)
     if out.exists() and not out.is_dir():
         raise TrainingError(f"--out {out}: exists and is not a directory")

@@ -181,6 +181,16 @@ def test_one_state_only_is_refused_before_training(tmp_path):
         check(TrainConfig(data=root, out=tmp_path / "m"))
 
 
+def test_the_held_out_bag_is_never_trained_on(tmp_path):
+    root = write_dataset(tmp_path / "d", states=12)
+    with DatasetWriter(root) as w:
+        s = Dataset(root).load(Dataset(root).entries[0])
+        s.bag = "test"
+        w.write(s)
+    with pytest.raises(TrainingError, match="held-out bag 'test', which is for eval-perception only"):
+        check(TrainConfig(data=root, out=tmp_path / "m"))
+
+
 def test_iou_report_score_orders_undefined_lowest():
     cm = np.zeros((4, 4), np.int64)
     cm[0, 0] = 5
