@@ -315,6 +315,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
     if result.interrupted:
         print("autobag-bt collect: interrupted; run the same command again to resume", file=sys.stderr)
         return EXIT_RUN_FAILURE
+    return EXIT_OK
 
 
 def _learning() -> tuple[Any, Any, Any]:
