@@ -312,6 +312,10 @@ def cmd_collect(args: argparse.Namespace) -> int:
         f"dataset: {result.out}  ({counts}); this run wrote {result.written} samples from {result.episodes} "
         f"episodes in {result.wall_s:.0f} s ({result.pairs_per_hour:.0f} pairs/h)"
     )
+    quality = result.label_quality
+    if quality is not None:
+        iou = ", ".join(f"{k} {v:.3f}" for k, v in quality["iou"].items() if v is not None)
+        print(f"UV labels against ground truth, IoU over {quality['samples']} samples: {iou}")
     if result.interrupted:
         print("autobag-bt collect: interrupted; run the same command again to resume", file=sys.stderr)
         return EXIT_RUN_FAILURE

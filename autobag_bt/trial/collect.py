@@ -22,7 +22,8 @@ duplicated or half-written. Ctrl-C (or SIGTERM) stops every worker's robot, keep
 sample already captured and exits.
 
 Each episode's tree log goes to ``episodes/<bag>/s<seed>/`` (``log.jsonl``,
-``result.json``), as a trial's does.
+``result.json``), as a trial's does. At the end, where the backend gave ground truth,
+``label_quality.json`` says how well the UV labels match it (:func:`label_quality`).
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ from autobag_bt.perception.dataset import (
     DatasetWriter,
     Sample,
 )
+from autobag_bt.perception.label_quality import LabelQuality
 from autobag_bt.perception.registry import load_model, registered_models
 from autobag_bt.perception.service import PerceptionService
 from autobag_bt.perception.uv import UVPerception
@@ -71,6 +73,9 @@ from autobag_bt.trial.loop import TrialLoop
 from autobag_bt.trial.rundir import OutputDirError, check_writable_dir
 from autobag_bt.trial.runlog import RunLog
 from autobag_bt.trial.signals import sigterm_as_keyboard_interrupt
+
+LABEL_QUALITY = "label_quality.json"
+"""The UV labels' quality against ground truth, written into a dataset directory at the end of a collection."""
 
 EPISODES = "episodes.jsonl"
 """The ledger of finished episodes in a dataset directory (one JSON object a line)."""
@@ -181,6 +186,7 @@ class CollectResult:
         episodes: Episodes this run finished.
         interrupted: Ctrl-C or SIGTERM ended it early.
         wall_s: Seconds this run took.
+        label_quality: :func:`label_quality` of the whole dataset, or ``None`` if no sample has ground truth.
     """
 
     out: Path
@@ -189,6 +195,7 @@ class CollectResult:
     episodes: int
     interrupted: bool
     wall_s: float
+    label_quality: dict[str, Any] | None = None
 
     @property
     def pairs_per_hour(self) -> float:
@@ -677,6 +684,28 @@ def _run_pool(cfg: CollectConfig, run: _Collection) -> bool:
     return interrupted
 
 
+def label_quality(root: Path) -> dict[str, Any] | None:
+    """How well a dataset's UV labels match its ground truth: per-class IoU over every sample, and per bag.
+
+    Also written to ``DATA/label_quality.json``. ``None`` (nothing written) when no
+    sample has ground truth (a real robot's collection).
+    """
+    data = Dataset(root)
+    quality = LabelQuality()
+    with_truth = [e for e in data.entries if "truth" in e.files]
+    for entry in with_truth:
+        sample = data.load(entry)
+        assert sample.truth is not None
+        quality.add(sample.labels, sample.truth, group=entry.bag)
+    if not with_truth:
+        return None
+    report = {"samples": len(with_truth), **quality.report()}
+    tmp = Path(root) / (LABEL_QUALITY + ".tmp")
+    tmp.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, Path(root) / LABEL_QUALITY)
+    return report
+
+
 def collect(cfg: CollectConfig, *, status: TextIO | None = sys.stderr) -> CollectResult:
     """Run a collection (or resume one) and return what it did.
 
@@ -702,18 +731,21 @@ def collect(cfg: CollectConfig, *, status: TextIO | None = sys.stderr) -> Collec
     finally:
         restore()
         run.close()
+    wall = time.time() - t0
     return CollectResult(
         out=Path(cfg.out),
         counts={b: run.counts[b] for b in cfg.bags},
         written=run.written,
         episodes=run.episodes,
         interrupted=interrupted,
-        wall_s=time.time() - t0,
+        wall_s=wall,
+        label_quality=None if interrupted else label_quality(Path(cfg.out)),
     )
 
 
 __all__ = [
     "EPISODES",
+    "LABEL_QUALITY",
     "MANIFEST",
     "TRAINING_BAGS",
     "CollectConfig",
@@ -722,4 +754,5 @@ __all__ = [
     "QueueSink",
     "check_collect",
     "collect",
+    "label_quality",
 ]

@@ -87,6 +87,10 @@ def test_collects_each_bag_with_uv_labels_and_ground_truth(tmp_path, painted):
         ("train2", 2),
     ]
     assert (out / "episodes" / "train1" / "s0000" / "log.jsonl").is_file()
+    quality = json.loads((out / "label_quality.json").read_text())
+    assert quality == result.label_quality
+    assert quality["samples"] == 8 and set(quality["groups"]) == {"train1", "train2"}
+    assert quality["iou"]["rim"] > 0.9 and quality["meets_target"]
 
 
 def test_uv_labels_match_the_truth_on_the_painted_double(tmp_path, painted):
