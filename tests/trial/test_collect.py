@@ -13,6 +13,7 @@ import pytest
 
 from autobag_bt import cli
 from autobag_bt.perception.dataset import Dataset
+from autobag_bt.perception.registry import load_model
 from autobag_bt.robot import registry as backend_registry
 from autobag_bt.trial.collect import EPISODES, CollectConfig, check_collect, collect
 from autobag_bt.trial.compose import TrialSetupError
@@ -293,3 +294,20 @@ def test_cli_collects_with_the_double(tmp_path, painted, capsys):
     assert code == 0
     assert "train3 2" in capsys.readouterr().out
     assert len(Dataset(out)) == 2
+
+
+def test_collect_train_evaluate_and_see_through_the_model(tmp_path, painted, capsys):
+    """The issue's chain on a tiny dataset: collect, train an epoch, evaluate, load the model as perception."""
+    data, model_dir = tmp_path / "data", tmp_path / "model"
+    assert cli.main(["collect", TREE, "--out", str(data), "--backend", "painted", "--bags", "train1,train2",
+                     "--pairs-per-bag", "8", "--set", "steps=3"]) == 0  # fmt: skip
+    assert cli.main(["train", str(data), "--out", str(model_dir), "--epochs", "1", "--width", "4",
+                     "--threads", "1"]) == 0  # fmt: skip
+    report = tmp_path / "iou.json"
+    assert cli.main(["eval-perception", str(model_dir), str(data), "--json", str(report)]) == 0
+    measured = json.loads(report.read_text())
+    assert set(measured["against_truth"]["iou"]) == {"background", "bag", "rim", "handle"}
+    model = load_model("unet", model=str(model_dir))
+    backend = PaintedBackend(painted_states(), "flat")
+    labels = model.segment(backend.observe())
+    assert labels.shape == (256, 256) and labels.dtype == np.uint8
