@@ -43,7 +43,7 @@ import torch
 from tqdm import tqdm
 
 from autobag_bt.params import PAPER
-from autobag_bt.perception.dataset import Dataset, DatasetError, Entry, split
+from autobag_bt.perception.dataset import HELD_OUT_BAGS, Dataset, DatasetError, Entry, split
 from autobag_bt.perception.evaluate import CLASS_NAMES, IouReport, confusion
 from autobag_bt.perception.figures import learning_curve, prediction_grid
 from autobag_bt.perception.learned import CARD, WEIGHTS
@@ -65,7 +65,6 @@ PREDICTIONS = "predictions.png"
 CHECKPOINT_FORMAT = 1
 OUTPUTS = (CHECKPOINT, WEIGHTS, CARD, CURVE, PREDICTIONS)
 """The files a training run writes in its model directory."""
-HELD_OUT_BAG = "test"
 """The bag no model trains on: the unseen bag of the perception and trial benchmarks."""
 _SETTINGS = ("seed", "width", "depth", "batch_size", "lr", "weight_decay", "val_fraction", "augment")
 """Settings a resumed run takes from its checkpoint (giving another value is refused)."""
@@ -171,9 +170,14 @@ def check(cfg: TrainConfig) -> Plan:
         raise TrainingError(str(e)) from e
     if not len(data):
         raise TrainingError(f"{cfg.data}: the dataset has no complete sample")
-    if HELD_OUT_BAG in data.bags():
+    held_out = sorted(set(data.bags()) & HELD_OUT_BAGS)
+    if held_out:
         raise TrainingError(
-            f"{cfg.data}: holds samples of the held-out bag '{HELD_OUT_BAG}', which is for eval-perception only"
+            f"{cfg.data}: holds samples of the held-out bag '{held_out[0]}', which is for eval-perception only"
+        )
+    if data.info.get("collection", {}).get("purpose") == "evaluation":
+        raise TrainingError(
+            f"{cfg.data}: was collected as an evaluation set (collect --evaluation), which is for eval-perception only"
         )
     out = Path(cfg.out)
     if out.exists() and not out.is_dir():

@@ -311,3 +311,20 @@ def test_collect_train_evaluate_and_see_through_the_model(tmp_path, painted, cap
     backend = PaintedBackend(painted_states(), "flat")
     labels = model.segment(backend.observe())
     assert labels.shape == (256, 256) and labels.dtype == np.uint8
+
+
+def test_an_evaluation_set_is_never_trained_on(tmp_path, painted, capsys):
+    data = tmp_path / "eval"
+    assert cli.main(["collect", TREE, "--out", str(data), "--backend", "painted", "--bags", "test",
+                     "--evaluation", "--pairs-per-bag", "3"]) == 0  # fmt: skip
+    assert json.loads((data / "dataset.json").read_text())["collection"]["purpose"] == "evaluation"
+    capsys.readouterr()
+    assert cli.main(["train", str(data), "--out", str(tmp_path / "m")]) == 2
+    assert "held-out bag 'test'" in capsys.readouterr().err
+    train_bags = tmp_path / "eval-train"
+    assert cli.main(["collect", TREE, "--out", str(train_bags), "--backend", "painted", "--bags", "train1",
+                     "--evaluation", "--pairs-per-bag", "3"]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert cli.main(["train", str(train_bags), "--out", str(tmp_path / "m")]) == 2
+    assert "collected as an evaluation set" in capsys.readouterr().err
+    assert not (tmp_path / "m").exists()
