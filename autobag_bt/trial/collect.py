@@ -72,7 +72,7 @@ from autobag_bt.trial.compose import TrialSetupError
 from autobag_bt.trial.loop import TrialLoop
 from autobag_bt.trial.rundir import OutputDirError, check_writable_dir
 from autobag_bt.trial.runlog import RunLog
-from autobag_bt.trial.signals import sigterm_as_keyboard_interrupt
+from autobag_bt.trial.signals import interrupts_deferred, sigterm_as_keyboard_interrupt
 
 LABEL_QUALITY = "label_quality.json"
 """The UV labels' quality against ground truth, written into a dataset directory at the end of a collection."""
@@ -350,7 +350,8 @@ class QueueSink:
                 truth=frame.labels,
                 extra={"tier": self.episode.tier, **extra},
             )
-            self.messages.put(("sample", sample))
+            with interrupts_deferred():  # a Ctrl-C mid-call would leave the queue's connection out of step
+                self.messages.put(("sample", sample))
         self.kept.add(step)
         return len(frames)
 
@@ -429,20 +430,28 @@ class _Worker:
 
 
 def _worker_main(cfg: CollectConfig, jobs: Any, messages: Any, wid: int) -> None:
-    """A worker process: run the episodes it is given until told to stop (``None``)."""
+    """A worker process: run the episodes it is given until told to stop (``None``).
+
+    The parent stops a worker with SIGINT, which the worker takes as Ctrl-C even where it
+    was started with SIGINT ignored (a background job of a shell).
+    """
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     worker = _Worker(cfg, messages)
     try:
         while True:
             episode = jobs.get()
             if episode is None:
                 break
-            messages.put(("start", wid, episode))
+            with interrupts_deferred():
+                messages.put(("start", wid, episode))
             try:
                 line = worker.run(episode)
             except KeyboardInterrupt:
-                messages.put(("end", wid, {"bag": episode.bag, "seed": episode.seed, "status": "interrupted"}))
+                with interrupts_deferred():
+                    messages.put(("end", wid, {"bag": episode.bag, "seed": episode.seed, "status": "interrupted"}))
                 break
-            messages.put(("end", wid, line))
+            with interrupts_deferred():
+                messages.put(("end", wid, line))
             if line["status"] == "interrupted":
                 break
     except KeyboardInterrupt:
@@ -622,7 +631,8 @@ def _run_pool(cfg: CollectConfig, run: _Collection) -> bool:
         nonlocal pending
         episode = run.sched.next()
         if episode is not None:
-            jobs_q.put(episode)
+            with interrupts_deferred():
+                jobs_q.put(episode)
             pending += 1
 
     def handle(message: tuple[Any, ...]) -> None:
@@ -657,7 +667,9 @@ def _run_pool(cfg: CollectConfig, run: _Collection) -> bool:
             workers[wid] = p
         while pending > 0 or current:
             try:
-                handle(messages.get(timeout=1.0))
+                with interrupts_deferred():  # Ctrl-C lands between calls, never inside one
+                    message = messages.get(timeout=1.0)
+                handle(message)
             except queue.Empty:
                 crashed()
                 if not any(p.is_alive() for p in workers.values()):
