@@ -25,7 +25,7 @@ install: deps $(STAMP)
 # A trial that ends without success (exit 1) is a result, not a broken set-up: make
 # reports it and succeeds; bad input (2) or a crash still fails the target.
 run: install
-	@MUJOCO_GL=egl $(VENV)/bin/autobag-bt run trees/autobag.yaml --backend mujoco --perception oracle \
+	@MUJOCO_GL=egl $(VENV)/bin/autobag-bt run trees/autobag.yaml --backend mujoco \
 	  --bag train1 --tier 1 --seed 0 --out runs/demo --overwrite; rc=$$?; \
 	  if [ $$rc -eq 1 ]; then echo "make run: the trial ended without success (see runs/demo/result.json)"; \
 	  elif [ $$rc -ne 0 ]; then exit $$rc; fi

@@ -32,7 +32,7 @@ from autobag_bt.tree.display import dot_graph
 from autobag_bt.tree.loader import TreeFileError, load_tree, validate_file
 from autobag_bt.tree.loader.source import resolve_plain_scalar
 from autobag_bt.trial.collect import TRAINING_BAGS, CollectConfig, collect
-from autobag_bt.trial.compose import TrialConfig, TrialSetupError, run_trial
+from autobag_bt.trial.compose import DEFAULT_PERCEPTION, TrialConfig, TrialSetupError, run_trial
 from autobag_bt.trial.result import RunStatus
 from autobag_bt.trial.rundir import OutputDirError, check_output_file
 from autobag_bt.trial.sweep import evaluate
@@ -481,7 +481,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="replace the previous run in RUN_DIR: deletes its result.json, log.jsonl, steps/, tree.dot and "
         "trial.mp4 (refused if RUN_DIR holds anything else)",
     )
-    r.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle' (simulation only)")
+    r.add_argument(
+        "--perception",
+        default=DEFAULT_PERCEPTION,
+        help=f"segmentation model name (default: {DEFAULT_PERCEPTION}, the shipped model; 'oracle': the simulator's "
+        "ground truth)",
+    )
     r.add_argument("--perception-option", action="append", default=[], metavar="KEY=VALUE", help=PERCEPTION_OPTION_HELP)
     r.add_argument("--bag", default=None, help="bag name for the simulator (train1..train4, test)")
     r.add_argument("--tier", type=int, choices=(1, 2, 3), default=None, help="initial-state tier (simulator)")
@@ -495,7 +500,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument("file", metavar="FILE", nargs="?", help="the tree (optional with --option help)")
     e.add_argument("--backend", default="mujoco", help="registered backend name (default: mujoco)")
-    e.add_argument("--perception", default=None, help="segmentation model name, e.g. 'oracle'")
+    e.add_argument(
+        "--perception",
+        default=DEFAULT_PERCEPTION,
+        help=f"segmentation model name (default: {DEFAULT_PERCEPTION}, the shipped model; 'oracle': ground truth)",
+    )
     e.add_argument("--perception-option", action="append", default=[], metavar="KEY=VALUE", help=PERCEPTION_OPTION_HELP)
     e.add_argument("--bag", default=None, help="bag name (train1..train4, test)")
     e.add_argument("--tiers", type=int, nargs="+", default=[1, 2, 3], choices=(1, 2, 3), help="tiers (default: 1 2 3)")

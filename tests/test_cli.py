@@ -10,8 +10,10 @@ from pathlib import Path
 import pytest
 
 import autobag_bt.trial.sweep  # noqa: F401  (imported before any test swaps sys.stderr)
-from autobag_bt.cli import main
+from autobag_bt.cli import build_parser, main
+from autobag_bt.perception.learned import DEFAULT_MODEL_DIR, UNetPerception, sha256
 from autobag_bt.robot import registry as backend_registry
+from autobag_bt.trial.compose import TrialConfig, make_model
 from tests.doubles import BackendEntryPoint, TruthBackend, bag_states
 
 TREE = "trees/autobag.yaml"
@@ -114,10 +116,12 @@ def test_run_unknown_backend_lists_registered(tmp_path, scripted_backend, capsys
     assert not (tmp_path / "r").exists()
 
 
-def test_run_without_perception_says_how_to_choose(tmp_path, scripted_backend, capsys):
-    assert main(["run", TREE, "--backend", "scripted", "--out", str(tmp_path / "r")]) == 2
-    assert "--perception oracle" in capsys.readouterr().err
-    assert not scripted_backend and not (tmp_path / "r").exists()
+def test_run_sees_through_the_shipped_model_by_default():
+    args = build_parser().parse_args(["run", TREE])
+    assert args.perception == "unet"
+    model = make_model(TrialConfig(tree=TREE))
+    assert isinstance(model, UNetPerception)
+    assert model.describe()["sha256"] == sha256(DEFAULT_MODEL_DIR / "model.pt")
 
 
 def test_run_bad_tree_runs_nothing(tmp_path, scripted_backend):

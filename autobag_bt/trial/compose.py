@@ -41,6 +41,10 @@ class TrialSetupError(ValueError):
     """Bad input: a tree file error, an unknown backend or model, a rejected option."""
 
 
+DEFAULT_PERCEPTION = "unet"
+"""The perception model a trial sees through unless told otherwise: the shipped U-Net."""
+
+
 @dataclass(frozen=True)
 class TrialConfig:
     """What a trial runs.
@@ -48,7 +52,8 @@ class TrialConfig:
     Attributes:
         tree: Tree file.
         backend: Registered backend name.
-        perception: Perception model name; required (the oracle is never a default).
+        perception: Perception model name; default the shipped U-Net (``unet``). The
+            oracle must be asked for: it measures the controller apart from perception.
         perception_options: Keyword options of the model's factory (e.g. ``model`` for
             ``unet``: a model directory), strings as given on the command line.
         seed: Seed of the scene and of sampled grasp points (an integer >= 0).
@@ -65,7 +70,7 @@ class TrialConfig:
 
     tree: str
     backend: str = "mujoco"
-    perception: str | None = None
+    perception: str = DEFAULT_PERCEPTION
     perception_options: dict[str, Any] = field(default_factory=dict)
     seed: int | None = None
     out: Path | None = None
@@ -168,11 +173,6 @@ def check_trial(cfg: TrialConfig, *, check_out: bool = True) -> TrialPlan:
         root = load_tree(cfg.tree, parameters=cfg.parameters or None)
     except TreeFileError as e:
         raise TrialSetupError(str(e)) from e
-    if cfg.perception is None:
-        raise TrialSetupError(
-            "no trained perception model is installed yet: pass --perception oracle to use the "
-            "simulator's ground-truth segmentation (measures the controller apart from perception)"
-        )
     if cfg.perception not in registered_models():
         try:
             load_model(cfg.perception)  # raises, saying which models are registered
