@@ -127,7 +127,15 @@ def test_a_finished_collection_resumes_to_nothing_and_grows_on_request(tmp_path,
     assert len(lines) == 14  # nothing written twice
 
 
-def test_ctrl_c_keeps_what_was_captured_and_resume_completes_without_duplicates(tmp_path, monkeypatch):
+@pytest.fixture
+def ctrl_c_raises():
+    """SIGINT raises KeyboardInterrupt, as in a terminal (a background job inherits it ignored)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_ctrl_c_keeps_what_was_captured_and_resume_completes_without_duplicates(tmp_path, monkeypatch, ctrl_c_raises):
     made = []
 
     def factory(**options):
