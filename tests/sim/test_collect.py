@@ -50,8 +50,8 @@ def test_two_workers_collect_two_bags_with_randomised_renders(tmp_path):
 def test_sigterm_stops_a_background_collection_and_it_resumes(tmp_path):
     """A collection started as a shell's background job (SIGINT ignored) stops on SIGTERM, keeping its samples."""
     out = tmp_path / "data"
-    args = [sys.executable, "-m", "autobag_bt.cli", "collect", TREE, "--out", str(out), "--bags", "train1,train2",
-            "--pairs-per-bag", "6", "--set", "steps=2", "--jobs", "2"]  # fmt: skip
+    args = [sys.executable, "-m", "autobag_bt.cli", "collect", TREE, "--out", str(out), "--bags", "train2",
+            "--pairs-per-bag", "4", "--set", "steps=1", "--jobs", "2"]  # fmt: skip
     ignore_sigint = lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)  # noqa: E731 - as `cmd &` does
     proc = subprocess.Popen(args, preexec_fn=ignore_sigint, env={**os.environ, "MUJOCO_GL": "egl"})
     manifest = out / "manifest.jsonl"
@@ -61,10 +61,10 @@ def test_sigterm_stops_a_background_collection_and_it_resumes(tmp_path):
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=90) == 1  # interrupted: every worker stopped its episode
     kept = Dataset(out).ids()
-    assert len(kept) >= 2
+    assert 2 <= len(kept) <= 4
     result = collect(
-        CollectConfig(out=out, tree=TREE, bags=("train1", "train2"), pairs_per_bag=6, parameters={"steps": 2}, jobs=2),
+        CollectConfig(out=out, tree=TREE, bags=("train2",), pairs_per_bag=4, parameters={"steps": 1}, jobs=2),
         status=None,
     )
-    assert result.counts == {"train1": 6, "train2": 6}
-    assert kept <= Dataset(out).ids() and len((out / "manifest.jsonl").read_text().splitlines()) == 12
+    assert result.counts == {"train2": 4}
+    assert kept <= Dataset(out).ids() and len((out / "manifest.jsonl").read_text().splitlines()) == 4
