@@ -57,18 +57,18 @@ from autobag_bt.perception.dataset import (
     Sample,
 )
 from autobag_bt.perception.label_quality import LabelQuality
-from autobag_bt.perception.registry import load_model, registered_models
+from autobag_bt.perception.registry import load_model
 from autobag_bt.perception.service import PerceptionService
 from autobag_bt.perception.uv import UVPerception
 from autobag_bt.robot import options as opts
 from autobag_bt.robot.backend import Observation, OutcomeStatus
 from autobag_bt.robot.capabilities import AppearanceRandomiser, GroundTruth
 from autobag_bt.robot.executor import ActionRecord, PrimitiveExecutor
-from autobag_bt.robot.registry import UnknownBackendError, backend_class
+from autobag_bt.robot.registry import backend_class
 from autobag_bt.tree.context import Context
 from autobag_bt.tree.leaves.capture import CaptureSample
 from autobag_bt.tree.loader import TreeFileError, load_tree
-from autobag_bt.trial.compose import TrialSetupError
+from autobag_bt.trial.compose import TrialSetupError, backend_and_config, check_model_name
 from autobag_bt.trial.loop import TrialLoop
 from autobag_bt.trial.rundir import OutputDirError, check_writable_dir
 from autobag_bt.trial.runlog import RunLog
@@ -238,23 +238,13 @@ def check_collect(cfg: CollectConfig) -> dict[str, Any]:
         raise TrialSetupError(f"{cfg.tree}: {e.strerror or e}") from e
     if not any(isinstance(n, CaptureSample) for n in root.iterate()):
         raise TrialSetupError(f"{cfg.tree}: the tree has no CaptureSample leaf, so it would collect nothing")
-    if cfg.perception not in registered_models():
-        try:
-            load_model(cfg.perception)  # raises, saying which models are registered
-        except LookupError as e:
-            raise TrialSetupError(str(e)) from e
+    check_model_name(cfg.perception)
     for key, flag in (("seed", "--seed"), ("bag", "--bags"), ("tier", "--tiers")):
         if key in cfg.backend_options:
             raise TrialSetupError(f"--option {key}: give it with {flag}")
     if cfg.tiers is not None and (not cfg.tiers or len(set(cfg.tiers)) != len(cfg.tiers)):
         raise TrialSetupError(f"--tiers {cfg.tiers!r}: valid: distinct tiers, e.g. 1,2")
-    try:
-        backend_cls = backend_class(cfg.backend)
-        config_cls = backend_cls.Config
-    except UnknownBackendError as e:
-        raise TrialSetupError(str(e)) from e
-    except AttributeError:
-        raise TrialSetupError(f"backend '{cfg.backend}' has no Config (see sim/config.py)") from None
+    backend_cls, config_cls = backend_and_config(cfg.backend)
     for bag in cfg.bags:
         for tier in cfg.tiers or (None,):
             tiered = {} if tier is None else {"tier": tier}

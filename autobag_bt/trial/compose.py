@@ -138,6 +138,37 @@ def _no_trial(backend: Any, out: Path, extra: dict[str, Any], error: BaseExcepti
     return result
 
 
+def check_model_name(name: str) -> None:
+    """Check that a perception model of that name is registered.
+
+    Raises:
+        TrialSetupError: If none is; the message lists the registered ones.
+    """
+    if name not in registered_models():
+        try:
+            load_model(name)  # raises, saying which models are registered
+        except LookupError as e:
+            raise TrialSetupError(str(e)) from e
+
+
+def backend_and_config(name: str) -> tuple[Any, Any]:
+    """The registered backend class of that name and its ``Config`` class.
+
+    Raises:
+        TrialSetupError: If no backend has that name, or its class has no ``Config``.
+    """
+    try:
+        backend_cls = backend_class(name)
+        return backend_cls, backend_cls.Config
+    except UnknownBackendError as e:
+        raise TrialSetupError(str(e)) from e
+    except AttributeError:
+        raise TrialSetupError(
+            f"backend '{name}' has no Config: a backend class carries its options as a Config "
+            "dataclass of autobag_bt.robot.options.option fields (see sim/config.py)"
+        ) from None
+
+
 def check_trial(cfg: TrialConfig, *, check_out: bool = True) -> TrialPlan:
     """Check everything about a trial that can be checked without building its backend.
 
@@ -173,27 +204,14 @@ def check_trial(cfg: TrialConfig, *, check_out: bool = True) -> TrialPlan:
         root = load_tree(cfg.tree, parameters=cfg.parameters or None)
     except TreeFileError as e:
         raise TrialSetupError(str(e)) from e
-    if cfg.perception not in registered_models():
-        try:
-            load_model(cfg.perception)  # raises, saying which models are registered
-        except LookupError as e:
-            raise TrialSetupError(str(e)) from e
+    check_model_name(cfg.perception)
     make_model(cfg)  # a missing or unreadable model file is bad input too, found before the backend is built
     if "seed" in cfg.backend_options:
         raise TrialSetupError("--option seed: give the seed with --seed, which seeds the grasp sampling too")
     options = dict(cfg.backend_options)
     if cfg.seed is not None:
         options["seed"] = cfg.seed
-    try:
-        backend_cls = backend_class(cfg.backend)
-        config_cls = backend_cls.Config
-    except UnknownBackendError as e:
-        raise TrialSetupError(str(e)) from e
-    except AttributeError:
-        raise TrialSetupError(
-            f"backend '{cfg.backend}' has no Config: a backend class carries its options as a Config "
-            "dataclass of autobag_bt.robot.options.option fields (see sim/config.py)"
-        ) from None
+    backend_cls, config_cls = backend_and_config(cfg.backend)
     try:
         config = opts.from_options(config_cls, options)
     except opts.OptionError as e:
