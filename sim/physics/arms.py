@@ -355,6 +355,9 @@ class Gripper:
     def slip(self, dt: float) -> list[int]:
         """Release every layer pulled harder than the jaws hold; return the layers that slipped.
 
+        A layer's pull is its ties' net force on the jaws less any part pushing it in toward
+        the palm (film pressed into the jaws buckles there; it is pulled out, not pushed out).
+
         Args:
             dt: Time since the last call (s), for the pull average.
 
@@ -363,8 +366,13 @@ class Gripper:
         if g is None:
             return []
         # The net pull on a layer (ties also pull against each other: that is internal stress).
+        # Film pushed into the jaws, toward the palm (a press against the table), buckles
+        # between them and does not slip out: only the rest of its force counts.
         vec = self.tie_vectors()
-        per_layer = np.linalg.norm(np.stack([vec[g.layers == k].sum(axis=0) for k in range(g.n_layers)]), axis=1)
+        net = np.stack([vec[g.layers == k].sum(axis=0) for k in range(g.n_layers)])
+        palm = self.actual_rot[:, 2]  # the tool's z runs from the fingertips to the wrist
+        net -= np.maximum(0.0, net @ palm)[:, None] * palm
+        per_layer = np.linalg.norm(net, axis=1)
         g.pull += (per_layer - g.pull) * min(1.0, dt / self.params.slip_time)
         hold = self.params.layer_hold_force * (1.0 if g.n_layers == 1 else self.params.extra_layer_share)
         slipped = [int(k) for k in np.flatnonzero(g.pull > hold)][::-1]
