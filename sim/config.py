@@ -81,6 +81,19 @@ class MujocoConfig:
     bending_yield: float | None = option(
         None, help="plastic yield strain in bending, 0 elastic (none: the bag's, 1e-3)", minimum=0.0, maximum=1.0
     )
+    compression_yield: float | None = option(
+        None,
+        help="membrane yield strain in compression only, 0 linear (none: the bag's)",
+        minimum=0.0,
+        maximum=0.1,
+    )
+    crease_recovery: float | None = option(
+        None,
+        help="rate a taut crease relaxes to the rest shape, 0 none (none: the bag's)",
+        unit="1/s",
+        minimum=0.0,
+        maximum=1000.0,
+    )
     mass_lumping: str | None = option(
         None, help="how the film's mass is shared by its vertices (none: area)", choices=MASS_LUMPING
     )
@@ -105,6 +118,8 @@ class MujocoConfig:
             "handle_thickness": self.handle_thickness,
             "mass_lumping": self.mass_lumping,
             "handle_profile": self.handle_profile,
+            "compression_yield": self.compression_yield,
+            "crease_recovery": self.crease_recovery,
         }
         changes = {k: v for k, v in film.items() if v is not None}
         if self.bending_yield is not None:

@@ -78,6 +78,15 @@ class BagSpec:
             bending) shove the whole 10 g bag (``docs/sim.md``).
         damping: Rayleigh damping of the elasticity (s).
         yield_strain: Plastic yield strains (stretching, bending); 0 is purely elastic.
+            MuJoCo's stretching yield is symmetric (the film flows alike in tension and
+            compression); ``compression_yield`` is the post-buckling one.
+        compression_yield: Yield strain of the membrane in compression only
+            (:mod:`sim.physics.film`): compressed past it, the film gives way and stays
+            gathered (wrinkles the mesh cannot show); in tension it is elastic, and a
+            gathered edge pulled taut goes back to its manufactured length. 0 is the linear
+            membrane, as stiff in compression as in tension.
+        crease_recovery: Rate (1/s) at which a bending crease whose edge is pulled taut
+            relaxes back to the rest shape (with ``compression_yield``); 0 keeps creases.
         mass_lumping: How the film's mass is shared among the mesh vertices: ``"area"``,
             each vertex carries a third of every triangle around it (lumped mass, what a
             film of even thickness weighs); ``"uniform"``, every vertex the same (MuJoCo
@@ -117,6 +126,8 @@ class BagSpec:
     handle_thickness: float | None = None
     damping: float = 2e-4
     yield_strain: tuple[float, float] = (0.0, 1e-3)
+    compression_yield: float = 0.0
+    crease_recovery: float = 0.0
     mass_lumping: str = "area"
     handle_profile: str = "tent"
     handle_gap: float = 0.015
@@ -143,6 +154,15 @@ class BagSpec:
         if len(self.yield_strain) != 2 or not all(y >= 0 for y in self.yield_strain):
             got = self.yield_strain
             raise ValueError(f"bag {self.name!r}: yield_strain must be (stretching, bending) >= 0, got {got}")
+        if not (0 <= self.compression_yield < 0.1):
+            raise ValueError(f"bag {self.name!r}: compression_yield must be in [0, 0.1), got {self.compression_yield}")
+        if self.compression_yield > 0 and self.yield_strain[0] > 0:
+            raise ValueError(
+                f"bag {self.name!r}: set either a symmetric stretching yield (yield_strain[0]) "
+                "or compression_yield, not both"
+            )
+        if not (0 <= self.crease_recovery <= 1000):
+            raise ValueError(f"bag {self.name!r}: crease_recovery must be in [0, 1000] 1/s, got {self.crease_recovery}")
         if self.mass_lumping not in MASS_LUMPING:
             raise ValueError(
                 f"bag {self.name!r}: mass_lumping must be one of {MASS_LUMPING}, got {self.mass_lumping!r}"

@@ -22,6 +22,7 @@ import numpy as np
 from autobag_bt.robot.backend import CancelToken
 from sim.physics.air import AirModel, TableFriction
 from sim.physics.arms import ArmModel, Gripper, rotation
+from sim.physics.film import CompressionYield
 from sim.physics.monitor import PhysicsMonitor
 from sim.physics.scene import OBJECT_HEIGHT, OBJECT_MASS, Scene
 
@@ -98,6 +99,7 @@ class Controller:
         friction: Table friction.
         monitor: Fault monitor.
         realtime: Pace the simulation to the wall clock.
+        film: The post-buckling film's update, run after every physics step.
 
     """
 
@@ -111,8 +113,10 @@ class Controller:
         monitor: PhysicsMonitor,
         *,
         realtime: bool = False,
+        film: CompressionYield | None = None,
     ) -> None:
         self.scene = scene
+        self.film = film
         self.grippers = grippers
         self.arm_model = arm_model
         self.air = air
@@ -173,6 +177,8 @@ class Controller:
             f = f + self.field(x, v)
         d.qfrc_applied[sc.vert_dof] = f
         mujoco.mj_step(m, d)
+        if self.film is not None:
+            self.film.apply(m, d)
         for name, g in self.grippers.items():
             if g.grasp is not None:
                 lost = g.slip(m.opt.timestep)

@@ -180,6 +180,16 @@ def flex_parts(mesh: BagMesh) -> list[FlexPart]:
     ]
 
 
+def stretch_bend_yield(spec: BagSpec) -> tuple[float, float]:
+    """MuJoCo's (stretching, bending) yield strains of the bag's flexes.
+
+    With a compression yield the stretching yield is that strain, made one-sided after
+    every step by :class:`sim.physics.film.CompressionYield`.
+    """
+    stretch = spec.compression_yield if spec.compression_yield > 0 else spec.yield_strain[0]
+    return (stretch, spec.yield_strain[1])
+
+
 def _flex_xml(part: FlexPart, mesh: BagMesh, mass: float) -> str:
     """The ``flexcomp`` of one part: its vertices, triangles, texture coordinates and materials."""
     spec = mesh.spec
@@ -195,7 +205,7 @@ def _flex_xml(part: FlexPart, mesh: BagMesh, mass: float) -> str:
                solref="0.002 1" solimp="0.99 0.999 0.001" contype="{_BAG}"
                conaffinity="{_TABLE | _BAG | _GRIPPER | _OBJECT}"/>
       <elasticity young="{spec.young}" poisson="{spec.poisson}" thickness="{part.thickness}"
-                  damping="{spec.damping}" elastic2d="both" yield="{_fmt(spec.yield_strain)}"/>
+                  damping="{spec.damping}" elastic2d="both" yield="{_fmt(stretch_bend_yield(spec))}"/>
     </flexcomp>"""
 
 

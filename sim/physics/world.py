@@ -21,6 +21,7 @@ from sim.physics.air import AirModel, AirParams, FrictionParams, TableFriction
 from sim.physics.arms import ARMS, HOME, FloatingArms, GripParams, Gripper, tool_frame
 from sim.physics.bag import BagSpec
 from sim.physics.control import Controller
+from sim.physics.film import CompressionYield
 from sim.physics.monitor import MonitorLimits, PhysicsMonitor
 from sim.physics.scene import TABLE_SIZE, TIMESTEP, build_scene
 
@@ -76,8 +77,18 @@ class Physics:
         self.grippers = {a: Gripper(a, self.scene, grip or GripParams()) for a in ARMS}
         self.monitor = PhysicsMonitor(self.scene, MonitorLimits())
         self.arm_model = FloatingArms()
+        film = CompressionYield(m, self.scene.flexes, spec.crease_recovery) if spec.compression_yield > 0 else None
+        self.film = film
+        """The post-buckling update run after every step, or ``None`` for the linear membrane."""
         self.ctl = Controller(
-            self.scene, self.grippers, self.arm_model, self.air, self.friction, self.monitor, realtime=realtime
+            self.scene,
+            self.grippers,
+            self.arm_model,
+            self.air,
+            self.friction,
+            self.monitor,
+            realtime=realtime,
+            film=film,
         )
         self.timestep_scale = 1.0
         """Factor on every phase's step (the backend lowers it to run a faulted primitive again)."""
