@@ -31,7 +31,7 @@ from autobag_bt.tree.leaves.actions import InsertNextObjectAction, InsertObjects
 from autobag_bt.tree.loader import TreeFileError, load_tree
 from autobag_bt.trial.judge import VERDICT_FIELDS, Judge
 from autobag_bt.trial.loop import TrialLoop
-from autobag_bt.trial.result import RunResult, RunStatus
+from autobag_bt.trial.result import RESET_FAILED, RunResult, RunStatus
 from autobag_bt.trial.rundir import DEFAULT_RUNS, OutputDirError, check_run_dir, check_writable_dir, make_run_dir
 from autobag_bt.trial.runlog import RunLog
 from autobag_bt.trial.signals import sigterm_as_keyboard_interrupt
@@ -125,7 +125,7 @@ def _no_trial(backend: Any, out: Path, extra: dict[str, Any], error: BaseExcepti
     if isinstance(error, KeyboardInterrupt):
         status, why = RunStatus.INTERRUPTED, "Ctrl-C or SIGTERM before the trial ran: no trial ran"
     else:
-        status, why = RunStatus.ERROR, f"reset failed: {type(error).__name__}: {error}"
+        status, why = RunStatus.ERROR, f"{RESET_FAILED}: {type(error).__name__}: {error}"
     result = RunResult(status, 0, 0, 0, 0.0, message=why, extra=extra)
     try:
         log = RunLog(out, images=False)

@@ -8,6 +8,9 @@ from typing import Any
 
 from autobag_bt.tree.context import TrialFlags
 
+RESET_FAILED = "reset failed"
+"""How ``result.json``'s ``message`` of an ``error`` starts when the reset failed: no initial state, no trial."""
+
 
 class RunStatus(str, enum.Enum):
     """How a run ended (``result.json``'s ``status``)."""

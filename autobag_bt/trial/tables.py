@@ -12,10 +12,15 @@ bag, tier and seed), :func:`write_tables` writes
 * ``results.png``: n>=1 and n=2 rates per tier and method, the sweep's bars beside the
   paper's, drawn with OpenCV (no plotting library is a dependency).
 
-Counts follow :class:`~autobag_bt.trial.summary.Summary`: Open Bag, n>=1 and n=2 count
-over all trials of a cell (an error counts as no success); #Placed, #Contained and the
-modes are over the judged trials. Unlike ``summary.md`` (population std), the std here
-is the sample standard deviation (n - 1), as the paper's own rows are.
+Open Bag, n>=1 and n=2 count over the trials of a cell that started (an error after the
+start counts as no success); a trial whose reset failed (no initial state of its tier for
+its seed, ``result.json``'s ``error`` with a message starting
+:data:`~autobag_bt.trial.result.RESET_FAILED`) never started and is in no denominator, but
+every count says how many such trials the cell has: ``3/8 (+2 no state)`` is 3 of the 8
+trials that started, and 2 more without a state. #Placed, #Contained and the modes are
+over the judged trials; the errors are every trial not judged, those without a state
+included (``3 (2 no state)``). Unlike ``summary.md`` (population std, counts over all
+trials), the std here is the sample standard deviation (n - 1), as the paper's own rows are.
 
 :func:`load_records` reads a sweep directory back, in the layout
 ``<method>/<bag>/tier<T>/seed<NNN>/`` or the earlier ``tier<T>/seed<NNN>/``.
@@ -38,7 +43,7 @@ import numpy as np
 
 from autobag_bt.trial import paper_tables as paper
 from autobag_bt.trial.judge import FailureMode
-from autobag_bt.trial.result import RunStatus
+from autobag_bt.trial.result import RESET_FAILED, RunStatus
 from autobag_bt.trial.runlog import write_atomic
 
 MODES = tuple(m.value for m in FailureMode)
@@ -61,7 +66,9 @@ class Cell:
         method: The sweep's method name.
         bag: The bag.
         tier: The tier.
-        trials: Trials in the cell.
+        trials: Trials in the cell, those without a state included.
+        no_state: Trials whose reset failed (no initial state of the tier for the seed):
+            no trial started, so they are in no count's denominator (:attr:`started`).
         judged: Trials that ran to their end (the judge's measures are over these).
         open_bag: Trials that reached insertion.
         placed: #Placed of each judged trial.
@@ -77,6 +84,7 @@ class Cell:
     bag: str
     tier: int
     trials: int = 0
+    no_state: int = 0
     judged: int = 0
     open_bag: int = 0
     placed: list[float] = field(default_factory=list)
@@ -88,8 +96,13 @@ class Cell:
     seeds: list[int] = field(default_factory=list)
 
     @property
+    def started(self) -> int:
+        """Trials that started (had an initial state): the denominator of Open Bag, n>=1 and n=2."""
+        return self.trials - self.no_state
+
+    @property
     def errors(self) -> int:
-        """Trials not judged (no state of the tier, a crash, a timeout, Ctrl-C)."""
+        """Trials not judged: without a state (:attr:`no_state`), or a crash, a timeout, Ctrl-C after the start."""
         return self.trials - self.judged
 
     @property
@@ -107,6 +120,9 @@ class Cell:
         self.trials += 1
         if isinstance(trial.get("seed"), int):
             self.seeds.append(trial["seed"])
+        if no_state(trial):
+            self.no_state += 1
+            return
         if not ("open_bag" in trial and trial.get("status") in ENDED):
             return
         self.judged += 1
@@ -120,6 +136,19 @@ class Cell:
             self.modes[mode] += 1
         elif not trial.get("success_n2"):
             self.no_mode += 1
+
+
+def no_state(trial: dict[str, Any]) -> bool:
+    """Whether a trial record is of a trial whose reset failed: no initial state, so no trial started."""
+    message = trial.get("message")
+    return (
+        trial.get("status") == RunStatus.ERROR.value and isinstance(message, str) and message.startswith(RESET_FAILED)
+    )
+
+
+def rate(count: int, c: Cell) -> float | None:
+    """``count`` over the trials of ``c`` that started; None when none started."""
+    return count / c.started if c.started else None
 
 
 def mean_std(xs: Sequence[float]) -> tuple[float | None, float | None]:
@@ -156,6 +185,15 @@ def cells(records: Iterable[dict[str, Any]], methods: Sequence[str] = ()) -> lis
     )
 
 
+def _of(count: int, c: Cell) -> str:
+    """A count over the cell's started trials, and its trials without a state: ``3/8 (+2 no state)``."""
+    return f"{count}/{c.started}" + (f" (+{c.no_state} no state)" if c.no_state else "")
+
+
+def _errors_text(c: Cell) -> str:
+    return f"{c.errors}" + (f" ({c.no_state} no state)" if c.no_state else "")
+
+
 def _modes_text(c: Cell) -> str:
     text = "/".join(str(c.modes[m]) for m in MODES)
     return text + (f" (+{c.no_mode} in no mode)" if c.no_mode else "")
@@ -179,8 +217,11 @@ def markdown(records: Iterable[dict[str, Any]], methods: Sequence[str] = (), set
     lines += [
         "Each `sim` row is this sweep's cell; the `paper` row under it is the real robot's (Chen et al., "
         "ICRA 2023, Tables I and II, 6 trials a cell) for the same method and tier, where the paper has one. "
-        "Open Bag, n>=1 and n=2 count over all trials (an error counts as no success); #Placed, #Contained "
-        "and the failure modes over the judged trials; ± is the sample std.",
+        "Open Bag, n>=1 and n=2 count over the trials that started (an error after the start counts as no "
+        "success); `(+k no state)` after a count says that k more trials of the cell never started (the reset "
+        "found no initial state of the tier for the seed) and are in no denominator. #Placed, #Contained and "
+        "the failure modes count over the judged trials; Errors are the trials not judged, those without a state "
+        "included (`3 (2 no state)`); ± is the sample std.",
     ]
     head = (
         "| Tier | Method | | Open Bag | #Placed | #Contained | n>=1 Succ. | n=2 Succ. | Modes A/B/C/D/E | Errors |\n"
@@ -189,11 +230,10 @@ def markdown(records: Iterable[dict[str, Any]], methods: Sequence[str] = (), set
     for bag in sorted({c.bag for c in all_cells}, key=lambda b: (paper.table_of_bag(b) or "III", b)):
         lines += ["", f"## {_table_title(bag)}", "", head]
         for c in (c for c in all_cells if c.bag == bag):
-            n = c.trials
             lines.append(
-                f"| {c.tier} | {c.method} | sim | {c.open_bag}/{n} | {_pm(*mean_std(c.placed))} | "
-                f"{_pm(*mean_std(c.contained))} | {c.success_n1}/{n} | {c.success_n2}/{n} | {_modes_text(c)} | "
-                f"{c.errors} |"
+                f"| {c.tier} | {c.method} | sim | {_of(c.open_bag, c)} | {_pm(*mean_std(c.placed))} | "
+                f"{_pm(*mean_std(c.contained))} | {_of(c.success_n1, c)} | {_of(c.success_n2, c)} | "
+                f"{_modes_text(c)} | {_errors_text(c)} |"
             )
             p = c.paper
             if p is not None:
@@ -211,6 +251,8 @@ CSV_FIELDS = (
     "method",
     "paper_method",
     "trials",
+    "started",
+    "no_state",
     "judged",
     "errors",
     "open_bag",
@@ -233,7 +275,8 @@ CSV_FIELDS = (
     "paper_success_n1",
     "paper_success_n2",
 )
-"""``results.csv``'s columns; a number the cell lacks (no paper row, no std of one trial) is empty."""
+"""``results.csv``'s columns; a number the cell lacks (no paper row, no std of one trial, a rate of no started
+trial) is empty. ``rate_n1`` and ``rate_n2`` are over ``started``; ``errors`` includes ``no_state``."""
 
 
 def _num(x: float | None) -> str:
@@ -255,6 +298,8 @@ def csv_text(records: Iterable[dict[str, Any]], methods: Sequence[str] = ()) -> 
             "method": c.method,
             "paper_method": paper.paper_method(c.method) or "",
             "trials": c.trials,
+            "started": c.started,
+            "no_state": c.no_state,
             "judged": c.judged,
             "errors": c.errors,
             "open_bag": c.open_bag,
@@ -264,8 +309,8 @@ def csv_text(records: Iterable[dict[str, Any]], methods: Sequence[str] = ()) -> 
             "contained_std": _num(sc),
             "success_n1": c.success_n1,
             "success_n2": c.success_n2,
-            "rate_n1": _num(c.success_n1 / c.trials if c.trials else None),
-            "rate_n2": _num(c.success_n2 / c.trials if c.trials else None),
+            "rate_n1": _num(rate(c.success_n1, c)),
+            "rate_n2": _num(rate(c.success_n2, c)),
             **{f"mode_{m}": c.modes[m] for m in MODES},
             "no_mode": c.no_mode,
         }
@@ -291,7 +336,11 @@ _BAR, _GAP, _PLOT_H, _TOP, _BOTTOM, _LEFT = 16, 18, 220, 50, 70, 50
 
 
 def _panel(cs: list[Cell], title: str) -> np.ndarray:
-    """One panel: a group of four bars a method (sim n>=1, paper n>=1, sim n=2, paper n=2)."""
+    """One panel: a group of four bars a method (sim n>=1, paper n>=1, sim n=2, paper n=2).
+
+    The sim's rates are over the trials that started; under the method, ``n=`` says how many
+    those were and ``+k no state`` how many more had no initial state.
+    """
     group = 4 * _BAR + _GAP
     width = max(_LEFT + len(cs) * group + _GAP, 260)
     img = np.full((_TOP + _PLOT_H + _BOTTOM, width, 3), 255, np.uint8)
@@ -306,21 +355,23 @@ def _panel(cs: list[Cell], title: str) -> np.ndarray:
         x0 = _LEFT + _GAP // 2 + i * group
         p = c.paper
         rates = [
-            (c.success_n1 / c.trials if c.trials else 0.0, _SIM_N1),
+            (rate(c.success_n1, c), _SIM_N1),
             (p.success_n1 / p.trials if p else None, _PAPER_N1),
-            (c.success_n2 / c.trials if c.trials else 0.0, _SIM_N2),
+            (rate(c.success_n2, c), _SIM_N2),
             (p.success_n2 / p.trials if p else None, _PAPER_N2),
         ]
-        for j, (rate, colour) in enumerate(rates):
+        for j, (r, colour) in enumerate(rates):
             x = x0 + j * _BAR
-            if rate is None:  # the paper has no such row
+            if r is None:  # the paper has no such row, or no trial of the cell started
                 cv2.putText(img, "-", (x + 4, base - 4), font, 0.4, (120, 120, 120), 1, cv2.LINE_AA)
                 continue
-            top = base - max(int(round(_PLOT_H * rate)), 1)
+            top = base - max(int(round(_PLOT_H * r)), 1)
             cv2.rectangle(img, (x + 1, top), (x + _BAR - 2, base), colour, -1)
         label = c.method if len(c.method) <= 12 else c.method[:11] + "."
         cv2.putText(img, label, (x0, base + 16), font, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
-        cv2.putText(img, f"n={c.trials}", (x0, base + 32), font, 0.35, (90, 90, 90), 1, cv2.LINE_AA)
+        cv2.putText(img, f"n={c.started}", (x0, base + 32), font, 0.35, (90, 90, 90), 1, cv2.LINE_AA)
+        if c.no_state:
+            cv2.putText(img, f"+{c.no_state} no state", (x0, base + 48), font, 0.35, (90, 90, 90), 1, cv2.LINE_AA)
     return img
 
 

@@ -134,3 +134,44 @@ def test_write_tables_and_read_either_layout_back(tmp_path):
     records, order = load_records(old)
     assert order == ["autobag"] and records[0]["method"] == "autobag" and records[0]["bag"] == "default"
     assert (records[0]["tier"], records[0]["seed"]) == (1, 4)
+
+
+def _no_state(method, bag, tier, seed):
+    """A trial whose reset found no state of its tier, as run_trial records it (no trial ran, measures null)."""
+    return {
+        "method": method,
+        "bag": bag,
+        "tier": tier,
+        "seed": seed,
+        "status": "error",
+        "message": "reset failed: TierMismatchError: no tier-3 state for seed 4 in 8 attempts",
+        **dict.fromkeys(("open_bag", "placed", "contained", "success_n1", "success_n2", "failure_mode")),
+    }
+
+
+def test_trials_without_a_state_are_in_no_denominator_and_every_count_says_so():
+    records = [
+        _trial("autobag", "train1", 3, 0, 2, 2, status="success"),
+        _trial("autobag", "train1", 3, 1, 2, 1, "D"),
+        _trial("autobag", "train1", 3, 2, 0, 0, "A"),
+        {"method": "autobag", "bag": "train1", "tier": 3, "seed": 3, "status": "timeout", "message": "wall-time"},
+        _no_state("autobag", "train1", 3, 4),
+        _no_state("autobag", "train1", 3, 6),
+        _no_state("AB-P", "train1", 3, 4),
+    ]
+    auto, abp = cells(records, ["autobag", "AB-P"])
+    assert (auto.trials, auto.no_state, auto.started, auto.judged, auto.errors) == (6, 2, 4, 3, 3)
+    assert (abp.trials, abp.no_state, abp.started, abp.judged) == (1, 1, 0, 0)
+    md = markdown(records, ["autobag", "AB-P"])
+    # 4 trials started (the timeout counts as no success), 2 more had no state: said in every count
+    assert (
+        "| 3 | autobag | sim | 2/4 (+2 no state) | 1.3 ± 1.2 | 1.0 ± 1.0 | 2/4 (+2 no state) | 1/4 (+2 no state) | "
+        "1/0/0/1/0 | 3 (2 no state) |"
+    ) in md
+    assert "| 3 | AB-P | sim | 0/0 (+1 no state) | - | - | 0/0 (+1 no state) | 0/0 (+1 no state) |" in md
+    assert "`(+k no state)`" in md  # the header says what it means
+    rows = {r["method"]: r for r in csv.DictReader(io.StringIO(csv_text(records, ["autobag", "AB-P"])))}
+    assert (rows["autobag"]["trials"], rows["autobag"]["started"], rows["autobag"]["no_state"]) == ("6", "4", "2")
+    assert rows["autobag"]["rate_n1"] == "0.5" and rows["autobag"]["errors"] == "3"  # 2 of the 4 started
+    assert rows["AB-P"]["rate_n1"] == "" and rows["AB-P"]["started"] == "0"  # no trial started: no rate
+    assert figure(records, ["autobag", "AB-P"]).shape[2] == 3
