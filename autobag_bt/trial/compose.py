@@ -129,8 +129,8 @@ def _no_trial(backend: Any, out: Path, extra: dict[str, Any], error: BaseExcepti
     result = RunResult(status, 0, 0, 0, 0.0, message=why, extra=extra)
     try:
         log = RunLog(out, images=False)
-        log.write_json("result.json", result.to_dict())
         log.close()
+        log.write_json("result.json", result.to_dict())  # last, as a run's (TrialLoop.run)
     except Exception:
         if isinstance(error, KeyboardInterrupt):  # an unwritable run directory must not hide the Ctrl-C
             raise error from None

@@ -91,7 +91,10 @@ class TrialLoop:
 
         Whatever ends the run (the tree, the time limit, Ctrl-C, SIGTERM, an exception),
         the tree is halted, the robot stopped and ``result.json`` written before this
-        returns or re-raises.
+        returns or re-raises. ``result.json`` is the run directory's last file, written
+        (atomically) once the log's "end" event is written, the log closed and
+        ``trial.mp4`` finalised: a run directory that holds it is complete, which a
+        sweep's ``--resume`` relies on.
         """
         t0 = time.time()
         status, message = RunStatus.ERROR, "did not start"
@@ -117,10 +120,10 @@ class TrialLoop:
                     result = self._result(status, message, time.time() - t0, extra)
                 except KeyboardInterrupt:  # a second Ctrl-C while the verdict is drawn up: it is still written
                     result = self._result(status, message, time.time() - t0, extra)
-                if self.log is not None:
-                    _safely(lambda: self.log.write_json("result.json", result.to_dict()))
+                if self.log is not None:  # result.json last: its presence says every other file is complete
                     _safely(lambda: self.log.event("end", **result.to_dict()))
-                    _safely(self.log.close)
+                    _safely(self.log.close)  # log.jsonl closed, trial.mp4 finalised
+                    _safely(lambda: self.log.write_json("result.json", result.to_dict()))
                 self._print(f"{status.value}: {message}", final=True)
             finally:
                 restore()

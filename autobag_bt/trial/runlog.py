@@ -15,7 +15,9 @@ Layout of a run directory::
       trial.mp4        the trial as a video: each step image held for STEP_HOLD_S and, from a
                        backend that records motion (robot.capabilities.MotionSource), the robot moving
                        in between, beside the last decision frame's segmentation
-      result.json      summary (written last, also on Ctrl-C and on errors)
+      result.json      summary, written last (atomically, once the log is closed and the
+                       video finalised), also on Ctrl-C and on errors: a run directory
+                       that holds it is complete
 
 Every line is flushed when written, so a crash or Ctrl-C loses nothing already logged.
 An interrupt (Ctrl-C, or SIGTERM turned into one) that lands while an action is logged

@@ -418,3 +418,46 @@ def test_a_sigterm_whose_exception_python_ignored_still_ends_the_run(tmp_path):
     result = _run(backend, RunLog(tmp_path))
     assert backend.sent and result.status == "interrupted" and result.ticks == 1  # not run to its end
     _every_action_logged(tmp_path)
+
+
+def _spy_on_result_json(monkeypatch) -> dict:
+    """What the run directory held when ``result.json`` was written (filled in by a patched ``write_json``)."""
+    seen: dict = {}
+    real = RunLog.write_json
+
+    def spy(self, name, data):
+        if name == "result.json":
+            lines = (self.dir / "log.jsonl").read_text().splitlines()
+            seen.update(
+                log_closed=self._log.closed,
+                video_open=self._video is not None,
+                last_event=json.loads(lines[-1])["event"] if lines else None,
+                files={p.relative_to(self.dir).as_posix() for p in self.dir.rglob("*") if p.is_file()},
+            )
+        return real(self, name, data)
+
+    monkeypatch.setattr(RunLog, "write_json", spy)
+    return seen
+
+
+def test_result_json_is_the_last_file_written_once_the_log_and_video_are_complete(tmp_path, monkeypatch):
+    # A sweep's --resume keeps a trial whose result.json is there: every other file must be complete by then.
+    seen = _spy_on_result_json(monkeypatch)
+    backend = ScriptedBackend(bag_states(), "upward", transitions=OPEN)
+    ctx = make_context(backend, threaded=True)
+    TrialLoop(load_tree(TREE), ctx, log=RunLog(tmp_path), period=0.001, out=None).run()
+    ctx.executor.close()
+    assert (seen["log_closed"], seen["video_open"], seen["last_event"]) == (True, False, "end")
+    files = {p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*") if p.is_file()}
+    assert files - seen["files"] == {"result.json"}  # nothing was written after it, no temp file is left
+    newest = max(p.stat().st_mtime_ns for p in tmp_path.rglob("*") if p.is_file())
+    assert (tmp_path / "result.json").stat().st_mtime_ns == newest
+
+
+def test_a_trial_whose_reset_failed_writes_result_json_last_too(tmp_path, monkeypatch):
+    from autobag_bt.trial.compose import _no_trial
+
+    seen = _spy_on_result_json(monkeypatch)
+    _no_trial(ScriptedBackend(bag_states(), "upward"), tmp_path, {}, RuntimeError("no tier-3 state"))
+    assert seen["log_closed"] and seen["files"] == {"log.jsonl"}
+    assert json.loads((tmp_path / "result.json").read_text())["message"].startswith("reset failed")
