@@ -8,6 +8,7 @@
   directories checked before anything runs.
 * :mod:`~autobag_bt.trial.signals`: Ctrl-C and SIGTERM end a trial the same way.
 * :mod:`~autobag_bt.trial.judge`: a trial judged in the paper's terms.
+* :mod:`~autobag_bt.trial.thresholds`: the thresholds a tree decides on, recorded with a trial.
 * :mod:`~autobag_bt.trial.sweep` and :mod:`~autobag_bt.trial.summary`: seeded trials in
   parallel and their table.
 """

@@ -29,6 +29,7 @@ from autobag_bt.robot.registry import UnknownBackendError, backend_class
 from autobag_bt.tree.context import Context
 from autobag_bt.tree.leaves.actions import InsertNextObjectAction, InsertObjectsAction
 from autobag_bt.tree.loader import TreeFileError, load_tree
+from autobag_bt.trial import thresholds
 from autobag_bt.trial.judge import VERDICT_FIELDS, Judge
 from autobag_bt.trial.loop import TrialLoop
 from autobag_bt.trial.result import RESET_FAILED, RunResult, RunStatus
@@ -271,6 +272,8 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
         "backend_config": opts.to_dict(config),
         "time_limit_s": cfg.time_limit,  # bounds duration_s: the trial after the reset
         "parameters": dict(cfg.parameters),  # --set overrides of the tree's parameters
+        # what the tree decides on, as it ran: a report needs no tree file (which may have moved or changed)
+        "thresholds": thresholds.run_record(root),
     }
     restore = sigterm_as_keyboard_interrupt()  # SIGTERM from the reset to the run's end: as Ctrl-C
     try:

@@ -16,11 +16,13 @@ and for each action, in order:
   first tick logged after the action ended (the tick that saw its outcome; the last one
   before it if none followed). Nodes that tick did not visit are drawn dashed and grey.
 
-The thresholds are read from the recorded tree: the tree file that ``result.json``
-names is loaded (with the sweep's ``--set`` overrides when reporting a sweep, or
-``result.json``'s ``parameters`` if it has them) and its BagAreaBelow, UpwardOpening and
-OpeningReady nodes are asked for their inputs; where that file cannot be loaded the
-paper's (:data:`~autobag_bt.params.PAPER`) are used. The page says which.
+The thresholds are those the trial decided on: its BagAreaBelow, UpwardOpening and
+OpeningReady nodes' inputs, which ``result.json`` records (``thresholds``) when the trial
+starts. For a ``result.json`` written before they were recorded, the tree file it names is
+found (relative to the run directory or a directory above it, not the current directory:
+:func:`find_tree`) and loaded (with the sweep's ``--set`` overrides when reporting a sweep,
+or ``result.json``'s ``parameters`` if it has them); where that file cannot be found or
+loaded the paper's (:data:`~autobag_bt.params.PAPER`) are used. The page says which.
 
 The video: ``trial.mp4`` is written as MPEG-4 Part 2, which browsers do not play, so it
 is transcoded to WebM (VP8) and embedded as a ``data:video/webm`` URI when that is at
@@ -60,10 +62,10 @@ import cv2
 import numpy as np
 
 from autobag_bt import __version__
-from autobag_bt.params import PAPER
 from autobag_bt.perception.metrics import BagMetrics, compute_metrics
 from autobag_bt.perception.segmentation import Segmentation
 from autobag_bt.robot.backend import BagCalibration
+from autobag_bt.trial import thresholds
 from autobag_bt.trial.rundir import OutputDirError, check_output_file
 from autobag_bt.trial.runlog import VIDEO_FPS, write_atomic
 from autobag_bt.trial.tables import trial_dirs
@@ -72,7 +74,6 @@ REPORT_NAME = "report.html"
 """The page's default file name, in the reported directory."""
 VIDEO_LIMIT = 16 * 1024 * 1024
 """Largest WebM (bytes) embedded as a data URI; a larger video is linked."""
-THRESHOLD_NAMES = ("S1", "A1", "E1", "A2", "E2")
 
 STATUS_COLOURS = {
     "SUCCESS": "#7ccf7c",
@@ -155,49 +156,94 @@ class Thresholds:
     notes: list[str] = field(default_factory=list)
 
 
-def tree_thresholds(result: Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> Thresholds:
-    """The thresholds of the trial's tree: its condition nodes' inputs, else :data:`PAPER`'s.
+CHECKOUT = Path(__file__).resolve().parents[2]
+"""The directory this ``autobag_bt`` package lies in: a checkout's root, where its ``trees/`` are."""
+
+
+def find_tree(tree: str, run: Path | None = None) -> tuple[Path | None, str]:
+    """The tree file a ``result.json`` names, found wherever the report is made; and where it was found.
+
+    A trial records its tree as it was given (``trees/autobag.yaml``), relative to the
+    directory ``run`` or ``evaluate`` ran in. An absolute path is taken as it is; a
+    relative one is looked for under the run directory and each directory above it (the
+    trial ran in one of them, and wrote its run directory below it), then under the
+    current directory, then in this checkout of autobag-bt.
+
+    Returns:
+        The file (None if not found) and, in words, where it was found or why not.
+    """
+    path = Path(tree)
+    if path.is_absolute():
+        return (path, "") if path.is_file() else (None, f"the tree file {tree} is not found")
+    bases: list[tuple[Path, str]] = []
+    if run is not None:
+        here = run.resolve()
+        bases += [(d, f"found under {d}, above the run directory") for d in (here, *here.parents)]
+    bases += [(Path.cwd(), "found under the current directory"), (CHECKOUT, f"found in the checkout {CHECKOUT}")]
+    for base, where in bases:
+        if (base / path).is_file():
+            return base / path, where
+    return None, f"the tree file {tree} is not found (under the run directory or above it, here, or in {CHECKOUT})"
+
+
+def _sets_text(sets: Mapping[str, Any]) -> str:
+    return f" with {', '.join(f'{k}={v}' for k, v in sets.items())}" if sets else ""
+
+
+def tree_thresholds(
+    result: Mapping[str, Any], overrides: Mapping[str, Any] | None = None, run: Path | None = None
+) -> Thresholds:
+    """The thresholds of the trial's tree: as ``result.json`` recorded them, else its tree file's, else the paper's.
+
+    A trial records its tree's thresholds when it starts
+    (:func:`~autobag_bt.trial.thresholds.run_record`, ``--set`` overrides applied); those
+    are used as recorded. A ``result.json`` written before trials recorded them names only
+    its tree file: that is found (:func:`find_tree`, which does not depend on the current
+    directory), loaded with the overrides, and its condition nodes asked for their inputs;
+    the page then says that the file is read as it is now.
 
     Args:
-        result: The trial's ``result.json`` (its ``tree``, and ``parameters`` if recorded).
-        overrides: Tree parameter overrides the trial ran with (a sweep's ``--set``).
+        result: The trial's ``result.json`` (``thresholds``, ``tree``, and ``parameters`` if recorded).
+        overrides: Tree parameter overrides the trial ran with (a sweep's ``--set``), for a
+            ``result.json`` that records no thresholds.
+        run: The run directory (where a relative tree path is first looked for).
     """
-    t = PAPER.thresholds
-    values = {name: float(getattr(t, name)) for name in THRESHOLD_NAMES}
+    values = thresholds.paper_values()
     sets = dict(result.get("parameters") or {}) if isinstance(result.get("parameters"), dict) else {}
-    sets.update(overrides or {})
     tree = result.get("tree")
-    if not tree or not Path(str(tree)).is_file():
-        why = "result.json names no tree" if not tree else f"the tree file {tree} is not found"
-        return Thresholds(values, f"the paper's (autobag_bt.params.PAPER): {why}")
-    from autobag_bt.tree.leaves.conditions import BagAreaBelow, OpeningReady, UpwardOpening
+    recorded = result.get("thresholds")
+    if isinstance(recorded, dict) and isinstance(recorded.get("values"), dict):
+        notes = [str(n) for n in recorded.get("notes") or [] if n]
+        absent = []
+        for name in thresholds.THRESHOLD_NAMES:
+            v = _number(recorded["values"].get(name))
+            if v is None:
+                absent.append(name)
+            else:
+                values[name] = v
+        if absent:
+            notes.append(f"{', '.join(absent)}: not in result.json's thresholds; the paper's value is shown")
+        return Thresholds(
+            values, f"result.json: the tree's condition nodes as the trial ran ({tree}{_sets_text(sets)})", notes
+        )
+    sets.update(overrides or {})
+    path, where = find_tree(str(tree), run) if tree else (None, "result.json names no tree")
+    if path is None:
+        return Thresholds(values, f"the paper's (autobag_bt.params.PAPER): {where}")
     from autobag_bt.tree.loader import load_tree
 
     try:
-        root = load_tree(str(tree), parameters=sets or None)
+        root = load_tree(str(path), parameters=sets or None)
     except Exception as e:  # a tree file changed since the run: the paper's values, said so
-        return Thresholds(values, f"the paper's (autobag_bt.params.PAPER): {tree} does not load: {e}")
-    ports = {
-        BagAreaBelow: (("S1", "threshold"),),
-        UpwardOpening: (("A1", "min_hull_area"), ("E1", "max_elongation")),
-        OpeningReady: (("A2", "min_hull_area"), ("E2", "max_elongation")),
-    }
-    seen: dict[str, list[float]] = {}
-    for node in root.iterate():
-        for cls, pairs in ports.items():
-            if isinstance(node, cls):
-                for name, port in pairs:
-                    seen.setdefault(name, []).append(float(node.get_input(port)))
-    notes = []
-    for name, vs in seen.items():
-        values[name] = vs[0]
-        if len(set(vs)) > 1:
-            notes.append(f"{name}: the tree's nodes differ ({', '.join(f'{v:g}' for v in vs)}); the first is shown")
-    missing = [n for n in THRESHOLD_NAMES if n not in seen]
-    if missing:
-        notes.append(f"{', '.join(missing)}: no node of the tree tests it; the paper's value is shown")
-    with_sets = f" with {', '.join(f'{k}={v}' for k, v in sets.items())}" if sets else ""
-    return Thresholds(values, f"the tree's condition nodes ({tree}{with_sets})", notes)
+        return Thresholds(values, f"the paper's (autobag_bt.params.PAPER): {path} does not load: {e}")
+    values, notes = thresholds.of_tree(root)
+    named = f"{tree}, {where}: {path}" if where else str(tree)
+    return Thresholds(
+        values,
+        f"the tree's condition nodes ({named}{_sets_text(sets)}), read from the file as it is now: result.json "
+        "records no thresholds",
+        notes,
+    )
 
 
 # ----------------------------------------------------------------------------- images
@@ -726,7 +772,7 @@ def trial_page(
     """
     result = _load_run(run)
     events = read_events(run / "log.jsonl")
-    th = tree_thresholds(result, overrides)
+    th = tree_thresholds(result, overrides, run)
     drawer = None
     tree_note = ""
     if (run / "tree.dot").is_file():

@@ -160,6 +160,57 @@ def test_thresholds_follow_the_trees_parameters():
     assert "PAPER" in tree_thresholds({"tree": "no/such/tree.yaml"}).source
 
 
+def _th_rows(page: str) -> dict[str, str]:
+    """The page's threshold table: value by name."""
+    table = page.split("<h3>Thresholds</h3>")[1].split("</table>")[0]
+    return dict(re.findall(r"<tr><th>(\w+)</th><td>([^<]*)</td></tr>", table))
+
+
+def test_a_trial_records_its_thresholds_and_its_page_needs_no_tree_file(tmp_path, monkeypatch):
+    from autobag_bt.robot import registry as backend_registry
+    from autobag_bt.trial.compose import TrialConfig, run_trial
+    from tests.doubles import BackendEntryPoint, TruthBackend
+
+    backend = TruthBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"})
+    entry = BackendEntryPoint(lambda **o: backend)
+    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"scripted": entry})
+    run = tmp_path / "run"
+    cfg = TrialConfig(TREE, backend="scripted", perception="oracle", out=run, parameters={"S1": 0.6})
+    run_trial(cfg, status=None)
+    recorded = json.loads((run / "result.json").read_text())["thresholds"]
+    assert recorded["values"] == {"S1": 0.6, "A1": 0.15, "E1": 4.5, "A2": 0.45, "E2": 2.88}
+    elsewhere = tmp_path / "elsewhere"  # no trees/ here: the relative tree path names nothing
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    page = write_report(run, progress=False)[0].read_text()
+    assert _th_rows(page)["S1"] == "0.6"
+    assert "From result.json: the tree&#x27;s condition nodes as the trial ran (trees/autobag.yaml with S1=0.6)" in page
+
+
+def test_an_older_result_finds_its_relative_tree_above_the_run_directory_not_in_the_cwd(run_dir, tmp_path, monkeypatch):
+    # Before trials recorded their thresholds, result.json named the tree as given (relative to
+    # where `run` ran): the report must find it from any directory.
+    project = tmp_path / "project"
+    (project / "trees").mkdir(parents=True)
+    (project / "trees" / "small.yaml").write_text(
+        "version: 1\ntree: {type: BagAreaBelow, name: Small?, threshold: 0.42}\n"
+    )
+    run = project / "runs" / "r1"
+    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns(REPORT_NAME))
+    result = json.loads((run / "result.json").read_text())
+    assert "thresholds" not in result  # as an older run wrote it
+    (run / "result.json").write_text(json.dumps({**result, "tree": "trees/small.yaml"}))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    page = write_report(run, progress=False)[0].read_text()
+    assert _th_rows(page)["S1"] == "0.42" and _th_rows(page)["A2"] == "0.45"  # A2: no node, the paper's
+    assert f"found under {project}, above the run directory" in page and "as it is now" in page
+    # Not above the run directory nor here: this checkout's own trees/ (the run named one of them).
+    th = tree_thresholds({"tree": TREE}, run=tmp_path / "nowhere")
+    assert "found in the checkout" in th.source and "PAPER" not in th.source
+
+
 def test_out_elsewhere_with_no_embedding_links_the_video_relative(run_dir, tmp_path, capsys):
     out = tmp_path / "pages" / "trial.html"
     out.parent.mkdir()
