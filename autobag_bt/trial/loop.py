@@ -19,7 +19,7 @@ from typing import Any, TextIO
 import py_trees
 from py_trees.common import Status
 
-from autobag_bt.perception.metrics import BagMetrics
+from autobag_bt.perception.metrics import BagMetrics, compute_metrics
 from autobag_bt.perception.segmentation import Segmentation
 from autobag_bt.robot.backend import Observation
 from autobag_bt.robot.capabilities import MotionSource
@@ -207,7 +207,22 @@ class TrialLoop:
 
     def _log_initial_frame(self) -> None:
         assert self.log is not None
-        self.log.initial(self.context.observation(), self.context.segmentation(), self.context.metrics())
+        seg = self.context.segmentation()
+        self.log.initial(self.context.observation(), seg, self.context.metrics(), self._bag_hull(seg))
+
+    def _bag_hull(self, seg: Segmentation | None) -> BagMetrics | None:
+        """The frame's metrics of the whole bag's hull, which ``source: bag`` checks test (AB-P), for the log.
+
+        Logged for every tree, so that a report shows whichever hull the tree decided on;
+        None where they cannot be had (the log must not end the trial).
+        """
+        calibration = self.context.calibration
+        if seg is None or calibration is None:
+            return None
+        try:
+            return compute_metrics(seg, calibration, self.context.params.plausibility, "bag")
+        except Exception:
+            return None
 
     def _log_action(self, record: ActionRecord) -> None:
         """Hand an ended action to the run log with the frame just captured after it.
@@ -219,6 +234,7 @@ class TrialLoop:
         obs: Observation | None = None
         seg: Segmentation | None = None
         m: BagMetrics | None = None
+        bag: BagMetrics | None = None
         motion: list[Any] = []
         error: str | None = None
         motion_error: str | None = None
@@ -227,6 +243,7 @@ class TrialLoop:
             obs = self.context.observation()  # the frame just captured after the action
             seg = self.context.segmentation()
             m = self.context.metrics()
+            bag = self._bag_hull(seg)
         except KeyboardInterrupt as e:
             interrupt, error = e, INTERRUPTED
         except Exception as e:  # the log must not end the trial
@@ -239,7 +256,7 @@ class TrialLoop:
                 interrupt, motion_error = interrupt or e, INTERRUPTED
             except Exception as e:  # the log must not end the trial
                 motion_error = f"{type(e).__name__}: {e}"
-        self.log.action(record, obs, seg, m, motion, error=error, motion_error=motion_error)
+        self.log.action(record, obs, seg, m, motion, error=error, motion_error=motion_error, bag_hull=bag)
         if interrupt is not None:
             raise interrupt
 

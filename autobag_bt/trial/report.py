@@ -5,11 +5,15 @@ viewed: every image is a PNG data URI, every tree drawing inline SVG, the CSS in
 and no script or network fetch is used. From the run log it shows, for the initial frame
 and for each action, in order:
 
-* the step image (the frame beside its segmentation overlay) with the rim's convex hull
-  and its PCA ellipse (axes included) drawn on the frame, both computed from the step's
-  class map (``steps/*_labels.png``) by :func:`~autobag_bt.perception.metrics.compute_metrics`;
+* the step image (the frame beside its segmentation overlay) with the convex hull the
+  tree's opening checks measure (the rim's; the whole bag's for a tree whose checks have
+  ``source: bag``, AB-P) and its PCA ellipse (axes included) drawn on the frame, both
+  computed from the step's class map (``steps/*_labels.png``) by
+  :func:`~autobag_bt.perception.metrics.compute_metrics`;
 * S, A_CH and E_CH (as logged: what the tree saw) as bars marked with their thresholds,
-  and each flowchart test on them with a pass/fail mark;
+  and each flowchart test on them with a pass/fail mark; A_CH and E_CH are of the hull
+  each test's nodes measure, named beside each (the log's ``bag_hull`` metrics for the
+  bag's; for a log written before those were logged, recomputed from the class map and S);
 * the action: its primitive's parameters, its outcome (status, message, data, holding),
   and what the log could not write (``metrics_error``, ``image_error``, ``motion_error``);
 * the tree, drawn from the recorded ``tree.dot``, coloured by the node statuses of the
@@ -149,11 +153,21 @@ def _number(v: Any) -> float | None:
 
 @dataclass
 class Thresholds:
-    """The decision thresholds a page marks, and where they came from."""
+    """The decision thresholds a page marks, the hull each opening threshold is of, and where they came from.
+
+    Attributes:
+        values: S1, A1, E1, A2, E2.
+        source: Where they came from, in words.
+        notes: What else the page says of them.
+        hulls: The hull ``"rim"`` or ``"bag"`` whose A_CH and E_CH the tree's opening
+            checks test against A1, E1 (UpwardOpening) and A2, E2 (OpeningReady): their
+            ``source``.
+    """
 
     values: dict[str, float]
     source: str
     notes: list[str] = field(default_factory=list)
+    hulls: dict[str, str] = field(default_factory=thresholds.rim_hulls)
 
 
 CHECKOUT = Path(__file__).resolve().parents[2]
@@ -223,8 +237,16 @@ def tree_thresholds(
                 values[name] = v
         if absent:
             notes.append(f"{', '.join(absent)}: not in result.json's thresholds; the paper's value is shown")
+        hulls = thresholds.rim_hulls()
+        recorded_hulls = recorded.get("hulls") if isinstance(recorded.get("hulls"), dict) else {}
+        hulls.update({k: str(v) for k, v in recorded_hulls.items() if k in hulls and v in ("rim", "bag")})
+        if not recorded_hulls:
+            notes.append("result.json records no hull of the opening checks: the rim's is assumed")
         return Thresholds(
-            values, f"result.json: the tree's condition nodes as the trial ran ({tree}{_sets_text(sets)})", notes
+            values,
+            f"result.json: the tree's condition nodes as the trial ran ({tree}{_sets_text(sets)})",
+            notes,
+            hulls,
         )
     sets.update(overrides or {})
     path, where = find_tree(str(tree), run) if tree else (None, "result.json names no tree")
@@ -236,13 +258,14 @@ def tree_thresholds(
         root = load_tree(str(path), parameters=sets or None)
     except Exception as e:  # a tree file changed since the run: the paper's values, said so
         return Thresholds(values, f"the paper's (autobag_bt.params.PAPER): {path} does not load: {e}")
-    values, notes = thresholds.of_tree(root)
+    values, hulls, notes = thresholds.of_tree(root)
     named = f"{tree}, {where}: {path}" if where else str(tree)
     return Thresholds(
         values,
         f"the tree's condition nodes ({named}{_sets_text(sets)}), read from the file as it is now: result.json "
         "records no thresholds",
         notes,
+        hulls,
     )
 
 
@@ -260,14 +283,33 @@ def _png_uri(bgr: np.ndarray) -> str:
     return _data_uri("image/png", buf.tobytes())
 
 
-def _geometry(labels: np.ndarray) -> BagMetrics:
+def _geometry(labels: np.ndarray, hull: str = "rim") -> BagMetrics:
     """The opening geometry of a class map (the hull and the ellipse do not depend on the calibration)."""
     n = float(labels.size)
-    return compute_metrics(Segmentation(labels, 0), BagCalibration(n, n))
+    return compute_metrics(Segmentation(labels, 0), BagCalibration(n, n), hull="bag" if hull == "bag" else "rim")
 
 
-def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndarray, str]:
-    """The step image with the rim hull and the PCA ellipse drawn on its frame (left) half.
+def bag_hull_from_labels(metrics: Mapping[str, Any], labels: np.ndarray | None) -> dict[str, Any] | None:
+    """A frame's bag-hull A_CH, E_CH, valid and reason, recomputed from its class map and its logged S.
+
+    For a run log written before the bag hull's metrics were logged (``bag_hull``): S is
+    the bag's pixels over the flat bag's area, so the class map and S give that area, the
+    bag hull's normaliser; the plausibility limits are the paper's. None without a class
+    map or with no bag (S 0).
+    """
+    s = _number(metrics.get("S"))
+    if labels is None or not s or not math.isfinite(s):
+        return None
+    bag_px = float(np.count_nonzero(labels))
+    if not bag_px:
+        return None
+    flat = bag_px / s
+    m = compute_metrics(Segmentation(labels, 0), BagCalibration(flat, flat), hull="bag")
+    return {"A_CH": m.hull_area_ratio, "E_CH": m.elongation, "valid": m.valid, "reason": m.reason}
+
+
+def annotate_step(image: np.ndarray, labels: np.ndarray | None, hull: str = "rim") -> tuple[np.ndarray, str]:
+    """The step image with a convex hull and its PCA ellipse drawn on its frame (left) half.
 
     The step image is a caption bar over ``[frame | overlay]``, each the class map's size
     times an integer scale (:meth:`~autobag_bt.trial.runlog.RunLog.step_image`).
@@ -275,6 +317,7 @@ def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndar
     Args:
         image: The step image (BGR).
         labels: Its class map; ``None``: nothing is drawn.
+        hull: Whose hull: ``"rim"`` (the paper's) or ``"bag"`` (the whole bag's, AB-P's).
 
     Returns:
         The image (a copy, drawn on) and a note on what was drawn.
@@ -287,7 +330,7 @@ def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndar
     bar = out.shape[0] - h * scale
     if scale < 1 or bar < 0 or out.shape[1] != 2 * w * scale:
         return out, f"the class map ({w}x{h}) does not fit the step image: hull and ellipse not drawn"
-    m = _geometry(labels)
+    m = _geometry(labels, hull)
     shift = 4
     one = 1 << shift
 
@@ -296,11 +339,11 @@ def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndar
 
     thick = max(1, scale)
     if m.rim_hull is None:
-        return out, "no rim pixels: no hull"
+        return out, f"no {hull} pixels: no {hull} hull"
     pts = np.array([px(p) for p in m.rim_hull], np.int32).reshape(-1, 1, 2)
     cv2.polylines(out, [pts], True, HULL_BGR, thick + 1, cv2.LINE_AA, shift)
     if m.opening_centre is None or m.major_axis is None or m.minor_axis is None:
-        return out, f"rim hull drawn ({len(m.rim_hull)} points, no area): no ellipse"
+        return out, f"{hull} hull drawn ({len(m.rim_hull)} points, no area): no ellipse"
     c = px(m.opening_centre)
     a, b = m.major_axis_length / 2 * scale, m.minor_axis_length / 2 * scale
     angle = math.degrees(math.atan2(m.major_axis[1], m.major_axis[0]))
@@ -309,26 +352,26 @@ def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndar
         d = (round(axis[0] * length * one), round(axis[1] * length * one))
         cv2.line(out, (c[0] - d[0], c[1] - d[1]), (c[0] + d[0], c[1] + d[1]), ELLIPSE_BGR, 1, cv2.LINE_AA, shift)
     return out, (
-        f"rim hull ({len(m.rim_hull)} points, {m.hull_area_px:.0f} px²) and its PCA ellipse "
+        f"{hull} hull ({len(m.rim_hull)} points, {m.hull_area_px:.0f} px²) and its PCA ellipse "
         f"({m.major_axis_length:.1f} x {m.minor_axis_length:.1f} px, E_CH {m.elongation:.2f}) drawn on the frame"
     )
 
 
-def _step_figure(run: Path, rel: str | None) -> tuple[str, str]:
-    """``<img>`` HTML of a step image, annotated, and its note; ``("", why)`` without an image."""
+def _step_figure(run: Path, rel: str | None, hull: str = "rim") -> tuple[str, str, np.ndarray | None]:
+    """``<img>`` HTML of a step image with ``hull`` drawn, its note and its class map; ``("", why, None)`` without."""
     if not rel:
-        return "", "no step image"
+        return "", "no step image", None
     path = run / rel
     image = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if image is None:
-        return "", f"{rel}: missing or not an image"
+        return "", f"{rel}: missing or not an image", None
     labels_path = path.with_name(path.stem + "_labels.png")
     labels = cv2.imread(str(labels_path), cv2.IMREAD_UNCHANGED) if labels_path.is_file() else None
     if labels is not None and labels.ndim != 2:
         labels = None
-    annotated, note = annotate_step(image, labels)
-    alt = html.escape(f"{rel}: frame with rim hull and PCA ellipse | segmentation overlay")
-    return f'<img class="step" src="{_png_uri(annotated)}" alt="{alt}" title="{html.escape(rel)}">', note
+    annotated, note = annotate_step(image, labels, hull)
+    alt = html.escape(f"{rel}: frame with {hull} hull and PCA ellipse | segmentation overlay")
+    return f'<img class="step" src="{_png_uri(annotated)}" alt="{alt}" title="{html.escape(rel)}">', note, labels
 
 
 # ----------------------------------------------------------------------------- the tree
@@ -556,7 +599,7 @@ def _fmt(v: float | None) -> str:
 
 def _bar(label: str, value: float | None, lo: float, hi: float, marks: list[tuple[str, float]]) -> str:
     """An inline-SVG bar of ``value`` on ``[lo, hi]``, with a tick at each threshold."""
-    width, x0, x1 = 360, 52, 300
+    width, x0, x1 = 380, 72, 320
 
     def x(v: float) -> float:
         return x0 + (min(max(v, lo), hi) - lo) / (hi - lo) * (x1 - x0)
@@ -582,18 +625,43 @@ def _bar(label: str, value: float | None, lo: float, hi: float, marks: list[tupl
     return "".join(parts)
 
 
-def metrics_html(metrics: Mapping[str, Any] | None, th: Thresholds) -> str:
-    """S, A_CH and E_CH as bars with their thresholds, and the flowchart's tests on them with pass/fail marks."""
+HULL_WORDS = {"rim": "the rim's convex hull", "bag": "the whole bag's convex hull (source: bag)"}
+"""How a page names the hull an opening check measures."""
+
+
+def _hull_metrics(metrics: Mapping[str, Any], hull: str) -> tuple[float | None, float | None, Any, str] | None:
+    """A_CH, E_CH, valid and reason of ``hull`` in a frame's logged metrics; None if the log has none of that hull."""
+    m = metrics if hull == "rim" else metrics.get("bag_hull")
+    if not isinstance(m, Mapping):
+        return None
+    return _number(m.get("A_CH")), _number(m.get("E_CH")), m.get("valid"), str(m.get("reason") or "")
+
+
+def metrics_html(metrics: Mapping[str, Any] | None, th: Thresholds, bag_note: str = "") -> str:
+    """S, A_CH and E_CH as bars with their thresholds, and the flowchart's tests on them with pass/fail marks.
+
+    A_CH and E_CH are those of the hull the tree's opening checks measure
+    (:attr:`Thresholds.hulls`): the rim's (``A_CH``, ``E_CH`` of the logged metrics) or
+    the whole bag's (their ``bag_hull``), each bar and test naming its hull. A frame whose
+    log holds no metrics of that hull gets its tests marked n/a, and says so.
+
+    Args:
+        metrics: The frame's logged metrics.
+        th: The thresholds.
+        bag_note: How the bag hull's metrics were had, where not logged (recomputed).
+    """
     if not metrics:
         return '<p class="na">no metrics</p>'
     t = th.values
-    s, a, e = _number(metrics.get("S")), _number(metrics.get("A_CH")), _number(metrics.get("E_CH"))
-    valid = metrics.get("valid")
-    bars = [
-        _bar("S", s, 0.0, max(1.0, t["S1"] * 1.5), [("S1", t["S1"])]),
-        _bar("A_CH", a, 0.0, max(1.0, t["A2"] * 1.5), [("A1", t["A1"]), ("A2", t["A2"])]),
-        _bar("E_CH", e, 1.0, max(6.0, t["E1"] * 1.3), [("E2", t["E2"]), ("E1", t["E1"])]),
-    ]
+    s = _number(metrics.get("S"))
+    stage = {1: th.hulls.get("A1", "rim"), 2: th.hulls.get("A2", "rim")}
+    got = {h: _hull_metrics(metrics, h) for h in dict.fromkeys(stage.values())}
+    bars = [_bar("S", s, 0.0, max(1.0, t["S1"] * 1.5), [("S1", t["S1"])])]
+    for h, m in got.items():
+        a, e = (m[0], m[1]) if m is not None else (None, None)
+        n = [k for k, hh in stage.items() if hh == h]
+        bars.append(_bar(f"A_CH {h}", a, 0.0, max(1.0, t["A2"] * 1.5), [(f"A{k}", t[f"A{k}"]) for k in n]))
+        bars.append(_bar(f"E_CH {h}", e, 1.0, max(6.0, t["E1"] * 1.3), [(f"E{k}", t[f"E{k}"]) for k in reversed(n)]))
 
     def ge(v: float | None, k: str) -> bool | None:
         return None if v is None else v >= t[k]
@@ -601,29 +669,43 @@ def metrics_html(metrics: Mapping[str, Any] | None, th: Thresholds) -> str:
     def le(v: float | None, k: str) -> bool | None:
         return None if v is None else v <= t[k]
 
-    def both(p: bool | None, q: bool | None) -> bool | None:
-        return None if p is None or q is None else bool(valid) and p and q
-
-    tests = [
-        ("S ≥ S1 (expanded: Stage 1 shakes while S < S1)", _fmt(s), t["S1"], ge(s, "S1")),
-        ("A_CH ≥ A1", _fmt(a), t["A1"], ge(a, "A1")),
-        ("E_CH ≤ E1", _fmt(e), t["E1"], le(e, "E1")),
-        ("upward opening: valid, A_CH ≥ A1 and E_CH ≤ E1", "", None, both(ge(a, "A1"), le(e, "E1"))),
-        ("A_CH ≥ A2", _fmt(a), t["A2"], ge(a, "A2")),
-        ("E_CH ≤ E2", _fmt(e), t["E2"], le(e, "E2")),
-        ("ready to insert: valid, A_CH ≥ A2 and E_CH ≤ E2", "", None, both(ge(a, "A2"), le(e, "E2"))),
-    ]
+    tests = [("S ≥ S1 (expanded: Stage 1 shakes while S < S1)", _fmt(s), t["S1"], ge(s, "S1"))]
+    for k, what in ((1, "upward opening"), (2, "ready to insert")):
+        h = stage[k]
+        a, e, valid, _ = got[h] or (None, None, None, "")
+        pa, pe = ge(a, f"A{k}"), le(e, f"E{k}")
+        tests += [
+            (f"A_CH ≥ A{k} ({h} hull)", _fmt(a), t[f"A{k}"], pa),
+            (f"E_CH ≤ E{k} ({h} hull)", _fmt(e), t[f"E{k}"], pe),
+            (
+                f"{what}: valid, A_CH ≥ A{k} and E_CH ≤ E{k} ({h} hull)",
+                "",
+                None,
+                None if pa is None or pe is None else bool(valid) and pa and pe,
+            ),
+        ]
     rows = "".join(
         f'<tr class="test"><td>{_esc(name)}</td><td>{_esc(v)}</td><td>{"" if lim is None else f"{lim:g}"}</td>'
         f"<td>{_mark(ok)}</td></tr>"
         for name, v, lim, ok in tests
     )
-    reason = metrics.get("reason") or ""
+    notes = []
+    for h, m in got.items():
+        stages = " and ".join(f"Stage {k}'s" for k, hh in stage.items() if hh == h)
+        said = f"A_CH and E_CH of {HULL_WORDS.get(h, h)}: what the tree's opening checks of {stages} test"
+        if m is None:
+            notes.append(f"{said}; this run log holds no {h} hull metrics (and no class map to recompute them from)")
+            continue
+        if h == "bag" and bag_note:
+            said += f" ({bag_note})"
+        if not m[2] and m[3]:
+            said += f"; not valid: {m[3]}"
+        notes.append(said)
     extra = {k: v for k, v in metrics.items() if k not in ("S", "A_CH", "E_CH")}
     return (
         '<div class="bars">' + "<br>".join(bars) + "</div>"
         f'<table class="tests"><tr><th>test</th><th>value</th><th>threshold</th><th>result</th></tr>{rows}</table>'
-        + (f'<p class="note">not valid: {_esc(reason)}</p>' if not valid and reason else "")
+        + "".join(f'<p class="note">{_esc(n)}.</p>' for n in notes)
         + f"<details><summary>all metrics</summary>{_kv_table(extra)}</details>"
     )
 
@@ -646,13 +728,15 @@ def _tree_html(drawer: TreeDrawer | None, tick: dict[str, Any] | None, prefix: s
     )
 
 
-LEGEND = (
-    '<p class="legend">Tree: '
-    + "".join(f'<span style="background:{c}">{s}</span>' for s, c in STATUS_COLOURS.items())
-    + '<span style="background:#fff;border-style:dashed;color:#909090">not visited</span>'
-    + ' Frame: <span style="color:#0aa;border-color:#0aa">rim convex hull</span>'
-    + '<span style="color:#c80;border-color:#c80">PCA ellipse and axes</span></p>'
-)
+def legend(hull: str = "rim") -> str:
+    """The page's key: the tree's colours, and what is drawn on each frame (``hull``'s convex hull)."""
+    return (
+        '<p class="legend">Tree: '
+        + "".join(f'<span style="background:{c}">{s}</span>' for s, c in STATUS_COLOURS.items())
+        + '<span style="background:#fff;border-style:dashed;color:#909090">not visited</span>'
+        + f' Frame: <span style="color:#0aa;border-color:#0aa">{_esc(HULL_WORDS.get(hull, hull))}</span>'
+        + '<span style="color:#c80;border-color:#c80">PCA ellipse and axes</span></p>'
+    )
 
 
 def _page(title: str, body: str) -> str:
@@ -699,6 +783,11 @@ def steps_of(events: list[dict[str, Any]]) -> list[Step]:
     return out
 
 
+def drawn_hull(th: Thresholds) -> str:
+    """The hull drawn on a page's frames: the one Stage 2's readiness check (A2, E2) measures, before the insertion."""
+    return th.hulls.get("A2", "rim")
+
+
 def _step_section(run: Path, step: Step, n: int, th: Thresholds, drawer: TreeDrawer | None) -> str:
     e = step.event
     if e.get("event") == "initial":
@@ -734,10 +823,18 @@ def _step_section(run: Path, step: Step, n: int, th: Thresholds, drawer: TreeDra
             + (f"<h3>Not written</h3>{_kv_table(errors)}" if errors else "")
         )
         title += f" — {outcome.get('status', 'no outcome')}"
-    img, note = _step_figure(run, image_rel)
+    img, note, labels = _step_figure(run, image_rel, drawn_hull(th))
+    if img and "bag" in th.hulls.values():
+        note += "; the caption's A and E (written as the trial ran) are the rim hull's"
+    bag_note = ""
+    if metrics and "bag" in th.hulls.values() and not isinstance(metrics.get("bag_hull"), Mapping):
+        bag = bag_hull_from_labels(metrics, labels)  # a run log written before the bag hull's metrics were logged
+        if bag is not None:
+            metrics, bag_note = {**metrics, "bag_hull": bag}, "recomputed from the class map and S: not logged"
     return (
         f'<section class="step" id="{_esc(sid)}" data-step="{n}"><h2>{_esc(title)}</h2><div class="cols">'
-        f'<div>{img}<p class="note">{_esc(note)}</p><h3>Metrics after</h3>{metrics_html(metrics, th)}{action}</div>'
+        f'<div>{img}<p class="note">{_esc(note)}</p><h3>Metrics after</h3>'
+        f"{metrics_html(metrics, th, bag_note)}{action}</div>"
         '<div class="treecol">' + _tree_html(drawer, step.tick, f"s{n}_", step.tick_why) + "</div></div></section>"
     )
 
@@ -791,7 +888,10 @@ def trial_page(
     )
     scalars = {k: v for k, v in result.items() if not isinstance(v, (dict, list))}
     nested = {k: v for k, v in result.items() if isinstance(v, (dict, list))}
-    th_rows = "".join(f"<tr><th>{k}</th><td>{v:g}</td></tr>" for k, v in th.values.items())
+    th_rows = "".join(
+        f"<tr><th>{k}</th><td>{v:g}</td><td>{_esc(th.hulls[k] + ' hull') if k in th.hulls else 'S: bag area'}</td></tr>"
+        for k, v in th.values.items()
+    )
     back_link = ""
     if back is not None:
         back_link = f'<nav><a href="{_esc(Path(os.path.relpath(back, page.parent)).as_posix())}">⟵ sweep</a></nav>'
@@ -804,7 +904,7 @@ def trial_page(
         f'<p class="note">From {_esc(th.source)}.</p>'
         + "".join(f'<p class="note">{_esc(n)}</p>' for n in th.notes)
         + f"<h3>Video</h3>{video}</div></div>"
-        f"<p>{len(actions)} action(s): {toc}</p>{LEGEND}"
+        f"<p>{len(actions)} action(s): {toc}</p>{legend(drawn_hull(th))}"
         + (f'<p class="note">{_esc(tree_note)}</p>' if tree_note else "")
         + (sections or '<p class="na">The run log holds no frame or action.</p>')
     )

@@ -7,7 +7,9 @@ Layout of a run directory::
                        frame), "tick" (the nodes that tick visited and their statuses,
                        only when the visited path or a status changed), "action"
                        (primitive, parameters, outcome, metrics of the frame after it,
-                       its step image), "end" (as result.json)
+                       its step image), "end" (as result.json); a frame's metrics are
+                       S and the rim hull's A_CH and E_CH, with the whole bag's hull's
+                       A_CH and E_CH under "bag_hull" (what AB-P's checks test)
       steps/NNN_<kind>.png   overhead frame | segmentation overlay after each action
                              (initial.png: before the first); NNN_<kind>_labels.png: the
                              class map itself (uint8, 0 background, 1 bag, 2 rim, 3 handle)
@@ -83,9 +85,16 @@ def write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def metrics_fields(m: BagMetrics) -> dict[str, Any]:
-    """The metrics of a frame as the run log writes them."""
-    return {
+def metrics_fields(m: BagMetrics, bag_hull: BagMetrics | None = None) -> dict[str, Any]:
+    """The metrics of a frame as the run log writes them.
+
+    Args:
+        m: The frame's metrics (the rim's hull: the paper's A_CH and E_CH).
+        bag_hull: The same frame's metrics of the whole bag's hull (``hull="bag"``, what
+            an opening check with ``source: bag`` tests, AB-P's); written under
+            ``bag_hull`` as ``A_CH``, ``E_CH``, ``valid`` and ``reason``.
+    """
+    out = {
         "S": m.area_ratio,
         "A_CH": m.hull_area_ratio,
         "E_CH": m.elongation,
@@ -94,6 +103,14 @@ def metrics_fields(m: BagMetrics) -> dict[str, Any]:
         "opening_centre": m.opening_centre,
         "handle_pixels": m.handle_pixels,
     }
+    if bag_hull is not None:
+        out["bag_hull"] = {
+            "A_CH": bag_hull.hull_area_ratio,
+            "E_CH": bag_hull.elongation,
+            "valid": bag_hull.valid,
+            "reason": bag_hull.reason,
+        }
+    return out
 
 
 def _metrics_caption(m: BagMetrics | None) -> str:
@@ -173,11 +190,16 @@ class RunLog:
         visited = {n.name: snap.visited[n.id].value for n in _preorder(tree.root) if n.id in snap.visited}
         self.event("tick", tick=tree.count, tip=tip.name if tip else None, visited=visited)
 
-    def initial(self, obs: Observation, seg: Segmentation | None, metrics: BagMetrics) -> None:
-        """Log the first frame: its step image (``steps/initial.png``) and an "initial" event."""
+    def initial(
+        self, obs: Observation, seg: Segmentation | None, metrics: BagMetrics, bag_hull: BagMetrics | None = None
+    ) -> None:
+        """Log the first frame: its step image (``steps/initial.png``) and an "initial" event.
+
+        ``bag_hull``: the frame's metrics of the whole bag's hull (:func:`metrics_fields`).
+        """
         if self.images:
             self.step_image(-1, "initial", obs.rgb, seg, f"initial state  {_metrics_caption(metrics)}")
-        self.event("initial", metrics=metrics_fields(metrics))
+        self.event("initial", metrics=metrics_fields(metrics, bag_hull))
 
     def has_action(self, index: int) -> bool:
         """Whether the "action" event of action ``index`` is in ``log.jsonl``."""
@@ -193,6 +215,7 @@ class RunLog:
         *,
         error: str | None = None,
         motion_error: str | None = None,
+        bag_hull: BagMetrics | None = None,
     ) -> None:
         """Log a finished action: its motion clip and step image, then its "action" event.
 
@@ -212,10 +235,11 @@ class RunLog:
             motion_frames: RGB frames of the robot moving during the action, oldest first.
             error: Why ``obs`` or ``metrics`` is missing (``metrics_error``).
             motion_error: Why the motion clip could not be had (``motion_error``).
+            bag_hull: The frame's metrics of the whole bag's hull (:func:`metrics_fields`).
         """
         fields: dict[str, Any] = record.to_dict()
         if metrics is not None:
-            fields["metrics_after"] = metrics_fields(metrics)
+            fields["metrics_after"] = metrics_fields(metrics, bag_hull)
         if error is not None:
             fields["metrics_error"] = error
         if motion_error is not None:

@@ -3,7 +3,9 @@
 S1 (:class:`~autobag_bt.tree.leaves.conditions.BagAreaBelow`), A1 and E1
 (:class:`~autobag_bt.tree.leaves.conditions.UpwardOpening`), A2 and E2
 (:class:`~autobag_bt.tree.leaves.conditions.OpeningReady`) are read from the loaded tree,
-its ``--set`` overrides applied. :func:`run_record` is what ``result.json`` records under
+its ``--set`` overrides applied, with the hull each opening check measures (its
+``source``: ``rim``, the paper's A_CH and E_CH; ``bag``, the whole bag's hull, AB-P's).
+:func:`run_record` is what ``result.json`` records under
 ``thresholds`` when a trial starts (:func:`~autobag_bt.trial.compose.run_trial`), so a
 report reads the thresholds the trial decided on, wherever it is made and whatever
 became of the tree file since.
@@ -26,6 +28,8 @@ PORTS: dict[type, tuple[tuple[str, str], ...]] = {
     OpeningReady: (("A2", "min_hull_area"), ("E2", "max_elongation")),
 }
 """The condition node classes and the input port each threshold is."""
+HULLED = ("A1", "E1", "A2", "E2")
+"""The thresholds of an opening check, which measures one hull (its ``source``)."""
 
 
 def paper_values() -> dict[str, float]:
@@ -34,31 +38,47 @@ def paper_values() -> dict[str, float]:
     return {name: float(getattr(t, name)) for name in THRESHOLD_NAMES}
 
 
-def of_tree(root: py_trees.behaviour.Behaviour) -> tuple[dict[str, float], list[str]]:
-    """The thresholds a tree's condition nodes test, and notes on them.
+def rim_hulls() -> dict[str, str]:
+    """Every opening threshold on the rim's hull (the paper's, and a tree's without ``source``)."""
+    return dict.fromkeys(HULLED, "rim")
 
-    A threshold no node tests is the paper's, and a note says so; where the tree's nodes
-    differ on one, the first in tree order is given, and a note lists them all.
+
+def of_tree(root: py_trees.behaviour.Behaviour) -> tuple[dict[str, float], dict[str, str], list[str]]:
+    """The thresholds a tree's condition nodes test, the hull each of A1, E1, A2, E2 is of, and notes.
+
+    A threshold no node tests is the paper's (on the rim's hull), and a note says so;
+    where the tree's nodes differ on a threshold or a hull, the first in tree order is
+    given, and a note lists them all.
     """
-    values = paper_values()
+    values, hulls = paper_values(), rim_hulls()
     seen: dict[str, list[float]] = {}
+    sources: dict[str, list[str]] = {}
     for node in root.iterate():
         for cls, pairs in PORTS.items():
             if isinstance(node, cls):
                 for name, port in pairs:
                     seen.setdefault(name, []).append(float(node.get_input(port)))
+                    if name in HULLED:
+                        sources.setdefault(name, []).append(str(node.get_input("source")))
     notes = []
     for name, vs in seen.items():
         values[name] = vs[0]
         if len(set(vs)) > 1:
             notes.append(f"{name}: the tree's nodes differ ({', '.join(f'{v:g}' for v in vs)}); the first is shown")
+    for name, ss in sources.items():
+        hulls[name] = ss[0]
+        if len(set(ss)) > 1:
+            notes.append(f"{name}: the tree's nodes measure different hulls ({', '.join(ss)}); the first is shown")
     missing = [n for n in THRESHOLD_NAMES if n not in seen]
     if missing:
         notes.append(f"{', '.join(missing)}: no node of the tree tests it; the paper's value is shown")
-    return values, notes
+    return values, hulls, notes
 
 
 def run_record(root: py_trees.behaviour.Behaviour) -> dict[str, Any]:
-    """What ``result.json`` records of a tree's thresholds: ``{"values": {name: value}, "notes": [...]}``."""
-    values, notes = of_tree(root)
-    return {"values": values, "notes": notes}
+    """What ``result.json`` records of a tree's thresholds.
+
+    ``{"values": {name: value}, "hulls": {"A1": "rim" | "bag", ...}, "notes": [...]}``.
+    """
+    values, hulls, notes = of_tree(root)
+    return {"values": values, "hulls": hulls, "notes": notes}

@@ -20,6 +20,7 @@ import pytest
 from autobag_bt.cli import main
 from autobag_bt.robot.backend import Outcome, OutcomeStatus
 from autobag_bt.tree.loader import load_tree
+from autobag_bt.trial import thresholds
 from autobag_bt.trial.loop import TrialLoop
 from autobag_bt.trial.report import REPORT_NAME, tree_thresholds, write_report
 from autobag_bt.trial.runlog import RunLog
@@ -163,7 +164,7 @@ def test_thresholds_follow_the_trees_parameters():
 def _th_rows(page: str) -> dict[str, str]:
     """The page's threshold table: value by name."""
     table = page.split("<h3>Thresholds</h3>")[1].split("</table>")[0]
-    return dict(re.findall(r"<tr><th>(\w+)</th><td>([^<]*)</td></tr>", table))
+    return dict(re.findall(r"<tr><th>(\w+)</th><td>([^<]*)</td>", table))
 
 
 def test_a_trial_records_its_thresholds_and_its_page_needs_no_tree_file(tmp_path, monkeypatch):
@@ -209,6 +210,64 @@ def test_an_older_result_finds_its_relative_tree_above_the_run_directory_not_in_
     # Not above the run directory nor here: this checkout's own trees/ (the run named one of them).
     th = tree_thresholds({"tree": TREE}, run=tmp_path / "nowhere")
     assert "found in the checkout" in th.source and "PAPER" not in th.source
+
+
+AB_P = "trees/ablations/ab_p.yaml"
+
+
+@pytest.fixture(scope="module")
+def ab_p_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run of AB-P, whose opening checks measure the whole bag's hull (``source: bag``), as run_trial records it."""
+    out = tmp_path_factory.mktemp("ab_p")
+    backend = ScriptedBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"})
+    ctx = make_context(backend, threaded=True)
+    root = load_tree(AB_P)
+    extra = {"tree": AB_P, "thresholds": thresholds.run_record(root)}
+    TrialLoop(root, ctx, log=RunLog(out), period=0.001, out=None).run(extra=extra)
+    ctx.executor.close()
+    return out
+
+
+def _test_row(section: str, name: str) -> str:
+    """The value cell of one flowchart test of a section."""
+    return re.search(rf"<td>{re.escape(name)}</td><td>([^<]*)</td>", section)[1]
+
+
+def test_an_ab_p_page_shows_the_bag_hull_metrics_its_tree_decided_on(ab_p_run, page, tmp_path):
+    initial = _events(ab_p_run, "initial")[0]["metrics"]
+    rim, bag = initial, initial["bag_hull"]  # the run log has both hulls' A_CH and E_CH
+    assert all("bag_hull" in a["metrics_after"] for a in _events(ab_p_run, "action"))
+    assert abs(rim["A_CH"] - bag["A_CH"]) > 0.05  # this frame's two hulls differ: the page must show the bag's
+    ab_p_page = write_report(ab_p_run, tmp_path / "ab_p.html", progress=False)[0].read_text()
+    assert json.loads((ab_p_run / "result.json").read_text())["thresholds"]["hulls"]["A2"] == "bag"
+    assert re.search(r"<tr><th>A2</th><td>0.45</td><td>bag hull</td></tr>", ab_p_page)
+    text = _sections(ab_p_page)["initial"]
+    assert _test_row(text, "A_CH ≥ A2 (bag hull)") == f"{bag['A_CH']:.3f}"
+    assert _test_row(text, "E_CH ≤ E1 (bag hull)") == f"{bag['E_CH']:.3f}"
+    assert "(rim hull)" not in text and "A_CH and E_CH of the whole bag&#x27;s convex hull (source: bag)" in text
+    assert "bag hull (" in text  # the bag's hull is drawn on the frame, not the rim's
+    # AutoBag's page tests the rim's hull, and says so.
+    assert "A_CH ≥ A2 (rim hull)" in page and "(bag hull)" not in page
+
+    # A run logged before the bag hull's metrics were, and whose result.json records no thresholds:
+    # the tree file says which hull, and the class map and S give the bag hull's metrics again.
+    old = tmp_path / "old"
+    shutil.copytree(ab_p_run, old, ignore=shutil.ignore_patterns(REPORT_NAME))
+    lines = []
+    for line in (old / "log.jsonl").read_text().splitlines():
+        e = json.loads(line)
+        for key in ("metrics", "metrics_after"):
+            if isinstance(e.get(key), dict):
+                e[key].pop("bag_hull", None)
+        lines.append(json.dumps(e))
+    (old / "log.jsonl").write_text("\n".join(lines) + "\n")
+    result = json.loads((old / "result.json").read_text())
+    del result["thresholds"]
+    (old / "result.json").write_text(json.dumps(result))
+    old_text = _sections(write_report(old, progress=False)[0].read_text())["initial"]
+    assert _test_row(old_text, "A_CH ≥ A2 (bag hull)") == f"{bag['A_CH']:.3f}"
+    assert _test_row(old_text, "E_CH ≤ E2 (bag hull)") == f"{bag['E_CH']:.3f}"
+    assert "recomputed from the class map and S" in old_text
 
 
 def test_out_elsewhere_with_no_embedding_links_the_video_relative(run_dir, tmp_path, capsys):
