@@ -124,6 +124,17 @@ def _seconds(text: str) -> float:
     return value
 
 
+def _mebibytes(text: str) -> float:
+    """An argparse type: a size in MiB, a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of MiB > 0, got '{text}'") from None
+    if not (value > 0 and math.isfinite(value)):  # NaN fails the comparison
+        raise argparse.ArgumentTypeError(f"{text} is out of range; valid: a finite number of MiB > 0")
+    return value
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     """Validate tree files; print every error as file:line:column: message."""
     bad = 0
@@ -632,6 +643,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             Path(args.out) if args.out is not None else None,
             video_limit=args.video_limit * 1024 * 1024,
             progress=True,
+            max_page=int(args.max_page_mib * 1024 * 1024),
         )
     except ReportError as e:
         raise BadInputError(str(e)) from e
@@ -919,9 +931,10 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         "report",
         help="write a self-contained HTML page of a run (or a sweep and its trials)",
         description=cmd_report.__doc__,
-        epilog="The page needs no other file: images are data URIs, the tree inline SVG, the video embedded as "
-        "WebM when small enough (else trial.mp4 is linked by its relative path). Exit 2, nothing written, for a "
-        "path that is no run or sweep directory or an unreadable result.json / summary.json.",
+        epilog="The page needs no other file: images are data URIs (JPEG for rendered frames, else PNG), the tree "
+        "inline SVG, the video embedded as WebM when small enough (else trial.mp4 is linked by its relative path). "
+        "Exit 2, nothing written, for a path that is no run or sweep directory or an unreadable result.json / "
+        "summary.json.",
     )
     rep.add_argument("dir", metavar="DIR", help="a run directory (autobag-bt run) or a sweep directory (evaluate)")
     rep.add_argument(
@@ -936,6 +949,14 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         default=16,
         metavar="MIB",
         help="largest video (MiB, as WebM) embedded in a page; a larger one is linked (default: 16; 0: always link)",
+    )
+    rep.add_argument(
+        "--max-page-mib",
+        type=_mebibytes,
+        default=20.0,
+        metavar="MIB",
+        help="size cap of a trial page (MiB, > 0): a page over it links its video, then embeds its step images at "
+        "half size, and says so (default: 20)",
     )
     rep.set_defaults(func=cmd_report)
     _plugin_commands(sub, command)

@@ -1,9 +1,12 @@
 """Self-contained HTML reports of a run directory or a sweep directory (``autobag-bt report``).
 
 A **trial page** (``RUN_DIR/report.html``) is one HTML file that needs nothing else to be
-viewed: every image is a PNG data URI, every tree drawing inline SVG, the CSS inline,
-and no script or network fetch is used. From the run log it shows, for the initial frame
-and for each action, in order:
+viewed: every image is a data URI (JPEG at :data:`JPEG_QUALITY` for a rendered, photo-like
+frame, where that is much smaller than its PNG; PNG, lossless, otherwise), every tree
+drawing inline SVG, the CSS inline, and no script or network fetch is used. A page over
+``max_page`` bytes (``--max-page-mib``, default 20 MiB) links its video instead of
+embedding it, then embeds its step images at half their size, and says so at its top.
+From the run log it shows, for the initial frame and for each action, in order:
 
 * the step image (the frame beside its segmentation overlay) with the convex hull the
   tree's opening checks measure (the rim's; the whole bag's for a tree whose checks have
@@ -78,6 +81,13 @@ REPORT_NAME = "report.html"
 """The page's default file name, in the reported directory."""
 VIDEO_LIMIT = 16 * 1024 * 1024
 """Largest WebM (bytes) embedded as a data URI; a larger video is linked."""
+MAX_PAGE = 20 * 1024 * 1024
+"""Largest trial page (bytes) written as it is; a larger one links its video, then halves its frames."""
+JPEG_QUALITY = 85
+"""JPEG quality of a step image embedded as JPEG (chroma not subsampled, so the drawn lines keep their colour)."""
+JPEG_SHARE = 0.75
+"""A step image is embedded as JPEG where that takes at most this share of its PNG's bytes (a rendered,
+photo-like frame); otherwise (a flat synthetic frame, which PNG packs well) as PNG, lossless."""
 
 STATUS_COLOURS = {
     "SUCCESS": "#7ccf7c",
@@ -276,11 +286,20 @@ def _data_uri(mime: str, data: bytes) -> str:
     return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
 
 
-def _png_uri(bgr: np.ndarray) -> str:
-    ok, buf = cv2.imencode(".png", bgr)
+_JPEG_PARAMS = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
+if hasattr(cv2, "IMWRITE_JPEG_SAMPLING_FACTOR"):  # OpenCV >= 4.5.5: 4:4:4, thin coloured lines stay sharp
+    _JPEG_PARAMS += [cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444]
+
+
+def image_uri(bgr: np.ndarray) -> str:
+    """An image as a data URI: JPEG where that is at most :data:`JPEG_SHARE` of the PNG's bytes, else PNG."""
+    ok, png = cv2.imencode(".png", bgr)
     if not ok:
         raise ValueError("PNG encoding failed")
-    return _data_uri("image/png", buf.tobytes())
+    ok, jpg = cv2.imencode(".jpg", bgr, _JPEG_PARAMS)
+    if ok and len(jpg) <= JPEG_SHARE * len(png):
+        return _data_uri("image/jpeg", jpg.tobytes())
+    return _data_uri("image/png", png.tobytes())
 
 
 def _geometry(labels: np.ndarray, hull: str = "rim") -> BagMetrics:
@@ -357,8 +376,11 @@ def annotate_step(image: np.ndarray, labels: np.ndarray | None, hull: str = "rim
     )
 
 
-def _step_figure(run: Path, rel: str | None, hull: str = "rim") -> tuple[str, str, np.ndarray | None]:
-    """``<img>`` HTML of a step image with ``hull`` drawn, its note and its class map; ``("", why, None)`` without."""
+def _step_figure(run: Path, rel: str | None, hull: str = "rim", shrink: int = 1) -> tuple[str, str, np.ndarray | None]:
+    """``<img>`` HTML of a step image with ``hull`` drawn, its note and its class map; ``("", why, None)`` without.
+
+    ``shrink`` > 1 embeds the image at 1/``shrink`` of its size, shown at its full size.
+    """
     if not rel:
         return "", "no step image", None
     path = run / rel
@@ -371,7 +393,11 @@ def _step_figure(run: Path, rel: str | None, hull: str = "rim") -> tuple[str, st
         labels = None
     annotated, note = annotate_step(image, labels, hull)
     alt = html.escape(f"{rel}: frame with {hull} hull and PCA ellipse | segmentation overlay")
-    return f'<img class="step" src="{_png_uri(annotated)}" alt="{alt}" title="{html.escape(rel)}">', note, labels
+    h, w = annotated.shape[:2]
+    if shrink > 1:
+        annotated = cv2.resize(annotated, (max(1, w // shrink), max(1, h // shrink)), interpolation=cv2.INTER_AREA)
+    size = f' width="{w}" height="{h}"'
+    return f'<img class="step" src="{image_uri(annotated)}"{size} alt="{alt}" title="{html.escape(rel)}">', note, labels
 
 
 # ----------------------------------------------------------------------------- the tree
@@ -506,20 +532,25 @@ def transcode_webm(mp4: Path) -> bytes | None:
         cap.release()
 
 
-def video_html(run: Path, page_dir: Path, limit: int) -> tuple[str, str]:
-    """The trial video's HTML and how it was put in (``"embedded"``, ``"linked"`` or ``"none"``)."""
+def video_html(run: Path, page_dir: Path, limit: int, link: str | None = None) -> tuple[str, str]:
+    """The trial video's HTML and how it was put in (``"embedded"``, ``"linked"`` or ``"none"``).
+
+    ``link``: link the video whatever its size, for this reason.
+    """
     mp4 = run / "trial.mp4"
     if not mp4.is_file():
         return '<p class="note">No video: the run wrote no trial.mp4.</p>', "none"
     size = mp4.stat().st_size
-    webm = transcode_webm(mp4) if size <= 4 * limit else None
+    webm = transcode_webm(mp4) if size <= 4 * limit and link is None else None
     if webm is not None and len(webm) <= limit:
         return (
             f'<video id="trial-video" controls muted preload="metadata" src="{_data_uri("video/webm", webm)}"></video>'
             f'<p class="note">trial.mp4 ({_mib(size)}), transcoded to WebM/VP8 ({_mib(len(webm))}) and embedded.</p>',
             "embedded",
         )
-    if webm is None:
+    if link is not None:
+        why = link
+    elif webm is None:
         why = "over 4x the embedding limit, not transcoded" if size > 4 * limit else "could not be transcoded to WebM"
     else:
         why = f"its WebM ({_mib(len(webm))}) is over the {_mib(limit)} embedding limit"
@@ -788,7 +819,7 @@ def drawn_hull(th: Thresholds) -> str:
     return th.hulls.get("A2", "rim")
 
 
-def _step_section(run: Path, step: Step, n: int, th: Thresholds, drawer: TreeDrawer | None) -> str:
+def _step_section(run: Path, step: Step, n: int, th: Thresholds, drawer: TreeDrawer | None, shrink: int = 1) -> str:
     e = step.event
     if e.get("event") == "initial":
         sid, title = "initial", "Initial frame"
@@ -823,7 +854,7 @@ def _step_section(run: Path, step: Step, n: int, th: Thresholds, drawer: TreeDra
             + (f"<h3>Not written</h3>{_kv_table(errors)}" if errors else "")
         )
         title += f" — {outcome.get('status', 'no outcome')}"
-    img, note, labels = _step_figure(run, image_rel, drawn_hull(th))
+    img, note, labels = _step_figure(run, image_rel, drawn_hull(th), shrink)
     if img and "bag" in th.hulls.values():
         note += "; the caption's A and E (written as the trial ran) are the rim hull's"
     bag_note = ""
@@ -854,8 +885,14 @@ def trial_page(
     video_limit: int = VIDEO_LIMIT,
     overrides: Mapping[str, Any] | None = None,
     back: Path | None = None,
-) -> tuple[str, str]:
-    """The HTML of a run directory's page, and how its video went in (:func:`video_html`).
+    max_page: int = MAX_PAGE,
+) -> tuple[str, str, list[str]]:
+    """The HTML of a run directory's page, how its video went in (:func:`video_html`), and what the size cap cut.
+
+    A page over ``max_page`` bytes links its video instead of embedding it; one still
+    over it embeds its step images at half their size (shown at full size). A page still
+    over it is written as it is. The page says what was done, and so does the list
+    returned (empty for a page within the cap as made).
 
     Args:
         run: The run directory.
@@ -863,6 +900,7 @@ def trial_page(
         video_limit: Largest WebM (bytes) embedded.
         overrides: Tree parameter overrides the trial ran with (a sweep's ``--set``).
         back: A sweep page to link back to.
+        max_page: Largest page (bytes) made without linking the video or halving the frames.
 
     Raises:
         ReportError: If ``run`` is no run directory or its ``result.json`` is unreadable.
@@ -877,9 +915,7 @@ def trial_page(
             drawer = TreeDrawer((run / "tree.dot").read_text())
         except (OSError, UnicodeDecodeError, ValueError) as e:
             tree_note = f"tree.dot could not be read ({type(e).__name__}: {e}): the tree is not drawn"
-    video, how = video_html(run, page.parent, video_limit)
     steps = steps_of(events)
-    sections = "".join(_step_section(run, s, n, th, drawer) for n, s in enumerate(steps))
     actions = [s.event for s in steps if s.event.get("event") == "action"]
     toc = " ".join(
         f'<a href="#action-{_esc(a.get("index"))}">#{_esc(a.get("index"))} '
@@ -896,19 +932,48 @@ def trial_page(
     if back is not None:
         back_link = f'<nav><a href="{_esc(Path(os.path.relpath(back, page.parent)).as_posix())}">⟵ sweep</a></nav>'
 
-    body = (
-        f"{back_link}<h1>Trial {_esc(run.name)} {_badge(result.get('status', '?'))}</h1>"
-        f'<p>{_esc(result.get("message", ""))}</p><div class="cols"><div><h3>Result</h3>{_kv_table(scalars)}'
-        + "".join(f"<details><summary>{_esc(k)}</summary>{_value(v)}</details>" for k, v in nested.items())
-        + f"</div><div><h3>Thresholds</h3><table>{th_rows}</table>"
-        f'<p class="note">From {_esc(th.source)}.</p>'
-        + "".join(f'<p class="note">{_esc(n)}</p>' for n in th.notes)
-        + f"<h3>Video</h3>{video}</div></div>"
-        f"<p>{len(actions)} action(s): {toc}</p>{legend(drawn_hull(th))}"
-        + (f'<p class="note">{_esc(tree_note)}</p>' if tree_note else "")
-        + (sections or '<p class="na">The run log holds no frame or action.</p>')
-    )
-    return _page(f"autobag-bt trial {run.name}", body), how
+    def build(video: str, sections: str, cut: list[str]) -> str:
+        body = (
+            f"{back_link}<h1>Trial {_esc(run.name)} {_badge(result.get('status', '?'))}</h1>"
+            f"<p>{_esc(result.get('message', ''))}</p>"
+            + "".join(f'<p class="note size-cap">{_esc(c)}</p>' for c in cut)
+            + f'<div class="cols"><div><h3>Result</h3>{_kv_table(scalars)}'
+            + "".join(f"<details><summary>{_esc(k)}</summary>{_value(v)}</details>" for k, v in nested.items())
+            + f"</div><div><h3>Thresholds</h3><table>{th_rows}</table>"
+            f'<p class="note">From {_esc(th.source)}.</p>'
+            + "".join(f'<p class="note">{_esc(n)}</p>' for n in th.notes)
+            + f"<h3>Video</h3>{video}</div></div>"
+            f"<p>{len(actions)} action(s): {toc}</p>{legend(drawn_hull(th))}"
+            + (f'<p class="note">{_esc(tree_note)}</p>' if tree_note else "")
+            + (sections or '<p class="na">The run log holds no frame or action.</p>')
+        )
+        return _page(f"autobag-bt trial {run.name}", body)
+
+    def sections_at(shrink: int) -> str:
+        return "".join(_step_section(run, s, n, th, drawer, shrink) for n, s in enumerate(steps))
+
+    cap = f"the {_mib(max_page)} page cap (--max-page-mib)"
+    video, how = video_html(run, page.parent, video_limit)
+    sections = sections_at(1)
+    cut: list[str] = []
+    text = build(video, sections, cut)
+    if len(text.encode()) > max_page and how == "embedded":
+        why = f"with it embedded the page was {_mib(len(text.encode()))}, over {cap}"
+        video, how = video_html(run, page.parent, video_limit, link=why)
+        cut.append(f"Page size: the video is linked, not embedded: {why}.")
+        text = build(video, sections, cut)
+    if len(text.encode()) > max_page and steps:
+        size = len(text.encode())
+        sections = sections_at(2)
+        cut.append(
+            f"Page size: the step images are embedded at half their size: at full size the page was "
+            f"{_mib(size)}, over {cap}."
+        )
+        text = build(video, sections, cut)
+    if len(text.encode()) > max_page:
+        cut.append(f"Page size: {_mib(len(text.encode()))} even so, over {cap}; written as it is.")
+        text = build(video, sections, cut)
+    return text, how, cut
 
 
 def write_trial_report(
@@ -918,8 +983,12 @@ def write_trial_report(
     video_limit: int = VIDEO_LIMIT,
     overrides: Mapping[str, Any] | None = None,
     back: Path | None = None,
+    max_page: int = MAX_PAGE,
 ) -> tuple[Path, str]:
     """Write a run directory's page (default ``RUN_DIR/report.html``); return it and how the video went in.
+
+    What the page size cap (``max_page``, :func:`trial_page`) cut is said on the page and
+    on stderr.
 
     Raises:
         ReportError: Bad input; nothing was written.
@@ -927,8 +996,10 @@ def write_trial_report(
     page = out if out is not None else run / REPORT_NAME
     _load_run(run)
     _check_out(page)
-    text, how = trial_page(run, page, video_limit=video_limit, overrides=overrides, back=back)
+    text, how, cut = trial_page(run, page, video_limit=video_limit, overrides=overrides, back=back, max_page=max_page)
     write_atomic(page, text)
+    for c in cut:
+        print(f"autobag-bt report: {page}: {c}", file=sys.stderr)
     return page, how
 
 
@@ -982,7 +1053,12 @@ TRIAL_COLUMNS = ("status", "actions", "open_bag", "placed", "contained", "succes
 
 
 def write_sweep_report(
-    sweep: Path, out: Path | None = None, *, video_limit: int = VIDEO_LIMIT, progress: bool = True
+    sweep: Path,
+    out: Path | None = None,
+    *,
+    video_limit: int = VIDEO_LIMIT,
+    progress: bool = True,
+    max_page: int = MAX_PAGE,
 ) -> tuple[Path, dict[str, int]]:
     """Write a sweep's page (default ``SWEEP_DIR/report.html``) and every trial's page beside its run.
 
@@ -1008,7 +1084,9 @@ def write_sweep_report(
     for run in bar:
         rel_run = run.relative_to(sweep).as_posix()
         try:
-            trial, how = write_trial_report(run, video_limit=video_limit, overrides=overrides, back=page)
+            trial, how = write_trial_report(
+                run, video_limit=video_limit, overrides=overrides, back=page, max_page=max_page
+            )
             counts[how] += 1
             result = _read_json_object(run / "result.json")
             link = f'<a href="{_esc(Path(os.path.relpath(trial, page.parent)).as_posix())}">{_esc(rel_run)}</a>'
@@ -1043,7 +1121,12 @@ def _progress(runs: list[Path], on: bool) -> Any:
 
 
 def write_report(
-    path: Path, out: Path | None = None, *, video_limit: int = VIDEO_LIMIT, progress: bool = True
+    path: Path,
+    out: Path | None = None,
+    *,
+    video_limit: int = VIDEO_LIMIT,
+    progress: bool = True,
+    max_page: int = MAX_PAGE,
 ) -> tuple[Path, str, dict[str, int]]:
     """Write the page of a run or a sweep directory, whichever ``path`` is.
 
@@ -1055,7 +1138,7 @@ def write_report(
         ReportError: Bad input; nothing was written.
     """
     if path.is_dir() and not is_run_dir(path) and is_sweep_dir(path):
-        page, counts = write_sweep_report(path, out, video_limit=video_limit, progress=progress)
+        page, counts = write_sweep_report(path, out, video_limit=video_limit, progress=progress, max_page=max_page)
         return page, "sweep", counts
-    page, how = write_trial_report(path, out, video_limit=video_limit)
+    page, how = write_trial_report(path, out, video_limit=video_limit, max_page=max_page)
     return page, "run", {how: 1}

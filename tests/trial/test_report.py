@@ -20,7 +20,7 @@ import pytest
 from autobag_bt.cli import main
 from autobag_bt.robot.backend import Outcome, OutcomeStatus
 from autobag_bt.tree.loader import load_tree
-from autobag_bt.trial import thresholds
+from autobag_bt.trial import report, thresholds
 from autobag_bt.trial.loop import TrialLoop
 from autobag_bt.trial.report import REPORT_NAME, tree_thresholds, write_report
 from autobag_bt.trial.runlog import RunLog
@@ -268,6 +268,82 @@ def test_an_ab_p_page_shows_the_bag_hull_metrics_its_tree_decided_on(ab_p_run, p
     assert _test_row(old_text, "A_CH ≥ A2 (bag hull)") == f"{bag['A_CH']:.3f}"
     assert _test_row(old_text, "E_CH ≤ E2 (bag hull)") == f"{bag['E_CH']:.3f}"
     assert "recomputed from the class map and S" in old_text
+
+
+def _photo_like(run_dir: Path, root: Path) -> Path:
+    """A copy of the run with its step images made photo-like (shaded and grainy, as a render or a camera's)."""
+    run = root / "photo"
+    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns(REPORT_NAME))
+    rng = np.random.default_rng(0)
+    for path in (run / "steps").glob("*.png"):
+        if path.stem.endswith("_labels"):
+            continue
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR).astype(np.float32)
+        h, w = image.shape[:2]
+        shade = np.linspace(-25, 25, w, dtype=np.float32)[None, :, None] + rng.normal(0, 6, (h, w, 1))
+        cv2.imwrite(str(path), np.clip(image + shade, 0, 255).astype(np.uint8))
+    return run
+
+
+def _images(page: str) -> list[tuple[str, np.ndarray, dict]]:
+    """Each ``<img>``'s MIME type, decoded image and attributes."""
+    out = []
+    for tag, a in _tags(page):
+        if tag == "img":
+            head, data = (a["src"] or "").split(",", 1)
+            image = cv2.imdecode(np.frombuffer(base64.b64decode(data), np.uint8), cv2.IMREAD_COLOR)
+            out.append((head.removeprefix("data:").removesuffix(";base64"), image, a))
+    return out
+
+
+def test_rendered_frames_are_embedded_as_jpeg_and_flat_ones_stay_png(run_dir, page, tmp_path, monkeypatch):
+    assert {mime for mime, _, _ in _images(page)} == {"image/png"}  # flat synthetic frames: PNG is smaller, lossless
+    run = _photo_like(run_dir, tmp_path)
+    jpeg = write_report(run, tmp_path / "jpeg.html", progress=False)[0]
+    shown = _images(jpeg.read_text())
+    assert shown and {mime for mime, _, _ in shown} == {"image/jpeg"}
+    for _, image, a in shown:  # full size, and close to the step image
+        step = cv2.imread(str(run / a["title"]), cv2.IMREAD_COLOR)
+        assert image.shape == step.shape and (int(a["width"]), int(a["height"])) == (step.shape[1], step.shape[0])
+        assert np.abs(image.astype(int) - step).mean() < 4
+    monkeypatch.setattr(report, "JPEG_SHARE", 0.0)  # every frame as PNG, as before
+    png = write_report(run, tmp_path / "png.html", progress=False)[0]
+    assert jpeg.stat().st_size < 0.75 * png.stat().st_size
+
+
+def test_a_page_over_the_size_cap_links_its_video_then_halves_its_frames_and_says_so(run_dir, tmp_path, capsys):
+    full = write_report(run_dir, tmp_path / "full.html", progress=False)[0].stat().st_size
+    linked = write_report(run_dir, tmp_path / "linked.html", video_limit=0, progress=False)[0].stat().st_size
+    assert linked < full
+    # Between the two: the video is linked, and the frames stay as they were.
+    cap = (linked + full) // 2
+    path, _, videos = write_report(run_dir, tmp_path / "capped.html", progress=False, max_page=cap)
+    text = path.read_text()
+    assert videos == {"linked": 1} and len(text.encode()) <= cap
+    assert "Page size: the video is linked, not embedded: with it embedded the page was" in text
+    assert "--max-page-mib" in text and "half their size" not in text
+    assert all(image.shape[1] == int(a["width"]) for _, image, a in _images(text))
+    assert f"{path}: Page size: the video is linked" in capsys.readouterr().err
+    # Far too small: the frames are embedded at half size too (shown at full size), and the page says it is over.
+    text = write_report(run_dir, tmp_path / "tiny.html", progress=False, max_page=1024)[0].read_text()
+    assert "the step images are embedded at half their size" in text and "even so, over the 1 KiB page cap" in text
+    for _, image, a in _images(text):
+        assert image.shape[1] == int(a["width"]) // 2 and image.shape[0] == int(a["height"]) // 2
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "big"])
+def test_a_bad_page_cap_is_refused_naming_the_option_and_its_range(run_dir, capsys, value):
+    with pytest.raises(SystemExit) as exit_:
+        main(["report", str(run_dir), "--max-page-mib", value])
+    assert exit_.value.code == 2
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if "error:" in x]
+    assert "argument --max-page-mib:" in line and "MiB > 0" in line
+
+
+def test_the_page_cap_option_reaches_the_page(run_dir, tmp_path, capsys):
+    out = tmp_path / "p.html"
+    assert main(["report", str(run_dir), "--out", str(out), "--max-page-mib", "0.01"]) == 0
+    assert "over the 10 KiB page cap (--max-page-mib)" in out.read_text()
 
 
 def test_out_elsewhere_with_no_embedding_links_the_video_relative(run_dir, tmp_path, capsys):
