@@ -29,9 +29,10 @@ from autobag_bt.robot.registry import UnknownBackendError, backend_class
 from autobag_bt.tree.context import Context
 from autobag_bt.tree.leaves.actions import InsertNextObjectAction, InsertObjectsAction
 from autobag_bt.tree.loader import TreeFileError, load_tree
+from autobag_bt.trial import thresholds
 from autobag_bt.trial.judge import VERDICT_FIELDS, Judge
 from autobag_bt.trial.loop import TrialLoop
-from autobag_bt.trial.result import RunResult, RunStatus
+from autobag_bt.trial.result import RESET_FAILED, RunResult, RunStatus
 from autobag_bt.trial.rundir import DEFAULT_RUNS, OutputDirError, check_run_dir, check_writable_dir, make_run_dir
 from autobag_bt.trial.runlog import RunLog
 from autobag_bt.trial.signals import sigterm_as_keyboard_interrupt
@@ -125,12 +126,12 @@ def _no_trial(backend: Any, out: Path, extra: dict[str, Any], error: BaseExcepti
     if isinstance(error, KeyboardInterrupt):
         status, why = RunStatus.INTERRUPTED, "Ctrl-C or SIGTERM before the trial ran: no trial ran"
     else:
-        status, why = RunStatus.ERROR, f"reset failed: {type(error).__name__}: {error}"
+        status, why = RunStatus.ERROR, f"{RESET_FAILED}: {type(error).__name__}: {error}"
     result = RunResult(status, 0, 0, 0, 0.0, message=why, extra=extra)
     try:
         log = RunLog(out, images=False)
-        log.write_json("result.json", result.to_dict())
         log.close()
+        log.write_json("result.json", result.to_dict())  # last, as a run's (TrialLoop.run)
     except Exception:
         if isinstance(error, KeyboardInterrupt):  # an unwritable run directory must not hide the Ctrl-C
             raise error from None
@@ -271,6 +272,8 @@ def run_trial(cfg: TrialConfig, *, status: TextIO | None = sys.stderr) -> tuple[
         "backend_config": opts.to_dict(config),
         "time_limit_s": cfg.time_limit,  # bounds duration_s: the trial after the reset
         "parameters": dict(cfg.parameters),  # --set overrides of the tree's parameters
+        # what the tree decides on, as it ran: a report needs no tree file (which may have moved or changed)
+        "thresholds": thresholds.run_record(root),
     }
     restore = sigterm_as_keyboard_interrupt()  # SIGTERM from the reset to the run's end: as Ctrl-C
     try:

@@ -1,26 +1,35 @@
 """Self-contained HTML reports of a run directory or a sweep directory (``autobag-bt report``).
 
 A **trial page** (``RUN_DIR/report.html``) is one HTML file that needs nothing else to be
-viewed: every image is a PNG data URI, every tree drawing inline SVG, the CSS inline,
-and no script or network fetch is used. From the run log it shows, for the initial frame
-and for each action, in order:
+viewed: every image is a data URI (JPEG at :data:`JPEG_QUALITY` for a rendered, photo-like
+frame, where that is much smaller than its PNG; PNG, lossless, otherwise), every tree
+drawing inline SVG, the CSS inline, and no script or network fetch is used. A page over
+``max_page`` bytes (``--max-page-mib``, default 20 MiB) links its video instead of
+embedding it, then embeds its step images at half their size, and says so at its top.
+From the run log it shows, for the initial frame and for each action, in order:
 
-* the step image (the frame beside its segmentation overlay) with the rim's convex hull
-  and its PCA ellipse (axes included) drawn on the frame, both computed from the step's
-  class map (``steps/*_labels.png``) by :func:`~autobag_bt.perception.metrics.compute_metrics`;
+* the step image (the frame beside its segmentation overlay) with the convex hull the
+  tree's opening checks measure (the rim's; the whole bag's for a tree whose checks have
+  ``source: bag``, AB-P) and its PCA ellipse (axes included) drawn on the frame, both
+  computed from the step's class map (``steps/*_labels.png``) by
+  :func:`~autobag_bt.perception.metrics.compute_metrics`;
 * S, A_CH and E_CH (as logged: what the tree saw) as bars marked with their thresholds,
-  and each flowchart test on them with a pass/fail mark;
+  and each flowchart test on them with a pass/fail mark; A_CH and E_CH are of the hull
+  each test's nodes measure, named beside each (the log's ``bag_hull`` metrics for the
+  bag's; for a log written before those were logged, recomputed from the class map and S);
 * the action: its primitive's parameters, its outcome (status, message, data, holding),
   and what the log could not write (``metrics_error``, ``image_error``, ``motion_error``);
 * the tree, drawn from the recorded ``tree.dot``, coloured by the node statuses of the
   first tick logged after the action ended (the tick that saw its outcome; the last one
   before it if none followed). Nodes that tick did not visit are drawn dashed and grey.
 
-The thresholds are read from the recorded tree: the tree file that ``result.json``
-names is loaded (with the sweep's ``--set`` overrides when reporting a sweep, or
-``result.json``'s ``parameters`` if it has them) and its BagAreaBelow, UpwardOpening and
-OpeningReady nodes are asked for their inputs; where that file cannot be loaded the
-paper's (:data:`~autobag_bt.params.PAPER`) are used. The page says which.
+The thresholds are those the trial decided on: its BagAreaBelow, UpwardOpening and
+OpeningReady nodes' inputs, which ``result.json`` records (``thresholds``) when the trial
+starts. For a ``result.json`` written before they were recorded, the tree file it names is
+found (relative to the run directory or a directory above it, not the current directory:
+:func:`find_tree`) and loaded (with the sweep's ``--set`` overrides when reporting a sweep,
+or ``result.json``'s ``parameters`` if it has them); where that file cannot be found or
+loaded the paper's (:data:`~autobag_bt.params.PAPER`) are used. The page says which.
 
 The video: ``trial.mp4`` is written as MPEG-4 Part 2, which browsers do not play, so it
 is transcoded to WebM (VP8) and embedded as a ``data:video/webm`` URI when that is at
@@ -60,10 +69,10 @@ import cv2
 import numpy as np
 
 from autobag_bt import __version__
-from autobag_bt.params import PAPER
 from autobag_bt.perception.metrics import BagMetrics, compute_metrics
 from autobag_bt.perception.segmentation import Segmentation
 from autobag_bt.robot.backend import BagCalibration
+from autobag_bt.trial import thresholds
 from autobag_bt.trial.rundir import OutputDirError, check_output_file
 from autobag_bt.trial.runlog import VIDEO_FPS, write_atomic
 from autobag_bt.trial.tables import trial_dirs
@@ -72,7 +81,13 @@ REPORT_NAME = "report.html"
 """The page's default file name, in the reported directory."""
 VIDEO_LIMIT = 16 * 1024 * 1024
 """Largest WebM (bytes) embedded as a data URI; a larger video is linked."""
-THRESHOLD_NAMES = ("S1", "A1", "E1", "A2", "E2")
+MAX_PAGE = 20 * 1024 * 1024
+"""Largest trial page (bytes) written as it is; a larger one links its video, then halves its frames."""
+JPEG_QUALITY = 85
+"""JPEG quality of a step image embedded as JPEG (chroma not subsampled, so the drawn lines keep their colour)."""
+JPEG_SHARE = 0.75
+"""A step image is embedded as JPEG where that takes at most this share of its PNG's bytes (a rendered,
+photo-like frame); otherwise (a flat synthetic frame, which PNG packs well) as PNG, lossless."""
 
 STATUS_COLOURS = {
     "SUCCESS": "#7ccf7c",
@@ -148,56 +163,120 @@ def _number(v: Any) -> float | None:
 
 @dataclass
 class Thresholds:
-    """The decision thresholds a page marks, and where they came from."""
+    """The decision thresholds a page marks, the hull each opening threshold is of, and where they came from.
+
+    Attributes:
+        values: S1, A1, E1, A2, E2.
+        source: Where they came from, in words.
+        notes: What else the page says of them.
+        hulls: The hull ``"rim"`` or ``"bag"`` whose A_CH and E_CH the tree's opening
+            checks test against A1, E1 (UpwardOpening) and A2, E2 (OpeningReady): their
+            ``source``.
+    """
 
     values: dict[str, float]
     source: str
     notes: list[str] = field(default_factory=list)
+    hulls: dict[str, str] = field(default_factory=thresholds.rim_hulls)
 
 
-def tree_thresholds(result: Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> Thresholds:
-    """The thresholds of the trial's tree: its condition nodes' inputs, else :data:`PAPER`'s.
+CHECKOUT = Path(__file__).resolve().parents[2]
+"""The directory this ``autobag_bt`` package lies in: a checkout's root, where its ``trees/`` are."""
+
+
+def find_tree(tree: str, run: Path | None = None) -> tuple[Path | None, str]:
+    """The tree file a ``result.json`` names, found wherever the report is made; and where it was found.
+
+    A trial records its tree as it was given (``trees/autobag.yaml``), relative to the
+    directory ``run`` or ``evaluate`` ran in. An absolute path is taken as it is; a
+    relative one is looked for under the run directory and each directory above it (the
+    trial ran in one of them, and wrote its run directory below it), then under the
+    current directory, then in this checkout of autobag-bt.
+
+    Returns:
+        The file (None if not found) and, in words, where it was found or why not.
+    """
+    path = Path(tree)
+    if path.is_absolute():
+        return (path, "") if path.is_file() else (None, f"the tree file {tree} is not found")
+    bases: list[tuple[Path, str]] = []
+    if run is not None:
+        here = run.resolve()
+        bases += [(d, f"found under {d}, above the run directory") for d in (here, *here.parents)]
+    bases += [(Path.cwd(), "found under the current directory"), (CHECKOUT, f"found in the checkout {CHECKOUT}")]
+    for base, where in bases:
+        if (base / path).is_file():
+            return base / path, where
+    return None, f"the tree file {tree} is not found (under the run directory or above it, here, or in {CHECKOUT})"
+
+
+def _sets_text(sets: Mapping[str, Any]) -> str:
+    return f" with {', '.join(f'{k}={v}' for k, v in sets.items())}" if sets else ""
+
+
+def tree_thresholds(
+    result: Mapping[str, Any], overrides: Mapping[str, Any] | None = None, run: Path | None = None
+) -> Thresholds:
+    """The thresholds of the trial's tree: as ``result.json`` recorded them, else its tree file's, else the paper's.
+
+    A trial records its tree's thresholds when it starts
+    (:func:`~autobag_bt.trial.thresholds.run_record`, ``--set`` overrides applied); those
+    are used as recorded. A ``result.json`` written before trials recorded them names only
+    its tree file: that is found (:func:`find_tree`, which does not depend on the current
+    directory), loaded with the overrides, and its condition nodes asked for their inputs;
+    the page then says that the file is read as it is now.
 
     Args:
-        result: The trial's ``result.json`` (its ``tree``, and ``parameters`` if recorded).
-        overrides: Tree parameter overrides the trial ran with (a sweep's ``--set``).
+        result: The trial's ``result.json`` (``thresholds``, ``tree``, and ``parameters`` if recorded).
+        overrides: Tree parameter overrides the trial ran with (a sweep's ``--set``), for a
+            ``result.json`` that records no thresholds.
+        run: The run directory (where a relative tree path is first looked for).
     """
-    t = PAPER.thresholds
-    values = {name: float(getattr(t, name)) for name in THRESHOLD_NAMES}
+    values = thresholds.paper_values()
     sets = dict(result.get("parameters") or {}) if isinstance(result.get("parameters"), dict) else {}
-    sets.update(overrides or {})
     tree = result.get("tree")
-    if not tree or not Path(str(tree)).is_file():
-        why = "result.json names no tree" if not tree else f"the tree file {tree} is not found"
-        return Thresholds(values, f"the paper's (autobag_bt.params.PAPER): {why}")
-    from autobag_bt.tree.leaves.conditions import BagAreaBelow, OpeningReady, UpwardOpening
+    recorded = result.get("thresholds")
+    if isinstance(recorded, dict) and isinstance(recorded.get("values"), dict):
+        notes = [str(n) for n in recorded.get("notes") or [] if n]
+        absent = []
+        for name in thresholds.THRESHOLD_NAMES:
+            v = _number(recorded["values"].get(name))
+            if v is None:
+                absent.append(name)
+            else:
+                values[name] = v
+        if absent:
+            notes.append(f"{', '.join(absent)}: not in result.json's thresholds; the paper's value is shown")
+        hulls = thresholds.rim_hulls()
+        recorded_hulls = recorded.get("hulls") if isinstance(recorded.get("hulls"), dict) else {}
+        hulls.update({k: str(v) for k, v in recorded_hulls.items() if k in hulls and v in ("rim", "bag")})
+        if not recorded_hulls:
+            notes.append("result.json records no hull of the opening checks: the rim's is assumed")
+        return Thresholds(
+            values,
+            f"result.json: the tree's condition nodes as the trial ran ({tree}{_sets_text(sets)})",
+            notes,
+            hulls,
+        )
+    sets.update(overrides or {})
+    path, where = find_tree(str(tree), run) if tree else (None, "result.json names no tree")
+    if path is None:
+        return Thresholds(values, f"the paper's (autobag_bt.params.PAPER): {where}")
     from autobag_bt.tree.loader import load_tree
 
     try:
-        root = load_tree(str(tree), parameters=sets or None)
+        root = load_tree(str(path), parameters=sets or None)
     except Exception as e:  # a tree file changed since the run: the paper's values, said so
-        return Thresholds(values, f"the paper's (autobag_bt.params.PAPER): {tree} does not load: {e}")
-    ports = {
-        BagAreaBelow: (("S1", "threshold"),),
-        UpwardOpening: (("A1", "min_hull_area"), ("E1", "max_elongation")),
-        OpeningReady: (("A2", "min_hull_area"), ("E2", "max_elongation")),
-    }
-    seen: dict[str, list[float]] = {}
-    for node in root.iterate():
-        for cls, pairs in ports.items():
-            if isinstance(node, cls):
-                for name, port in pairs:
-                    seen.setdefault(name, []).append(float(node.get_input(port)))
-    notes = []
-    for name, vs in seen.items():
-        values[name] = vs[0]
-        if len(set(vs)) > 1:
-            notes.append(f"{name}: the tree's nodes differ ({', '.join(f'{v:g}' for v in vs)}); the first is shown")
-    missing = [n for n in THRESHOLD_NAMES if n not in seen]
-    if missing:
-        notes.append(f"{', '.join(missing)}: no node of the tree tests it; the paper's value is shown")
-    with_sets = f" with {', '.join(f'{k}={v}' for k, v in sets.items())}" if sets else ""
-    return Thresholds(values, f"the tree's condition nodes ({tree}{with_sets})", notes)
+        return Thresholds(values, f"the paper's (autobag_bt.params.PAPER): {path} does not load: {e}")
+    values, hulls, notes = thresholds.of_tree(root)
+    named = f"{tree}, {where}: {path}" if where else str(tree)
+    return Thresholds(
+        values,
+        f"the tree's condition nodes ({named}{_sets_text(sets)}), read from the file as it is now: result.json "
+        "records no thresholds",
+        notes,
+        hulls,
+    )
 
 
 # ----------------------------------------------------------------------------- images
@@ -207,21 +286,49 @@ def _data_uri(mime: str, data: bytes) -> str:
     return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
 
 
-def _png_uri(bgr: np.ndarray) -> str:
-    ok, buf = cv2.imencode(".png", bgr)
+_JPEG_PARAMS = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
+if hasattr(cv2, "IMWRITE_JPEG_SAMPLING_FACTOR"):  # OpenCV >= 4.5.5: 4:4:4, thin coloured lines stay sharp
+    _JPEG_PARAMS += [cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444]
+
+
+def image_uri(bgr: np.ndarray) -> str:
+    """An image as a data URI: JPEG where that is at most :data:`JPEG_SHARE` of the PNG's bytes, else PNG."""
+    ok, png = cv2.imencode(".png", bgr)
     if not ok:
         raise ValueError("PNG encoding failed")
-    return _data_uri("image/png", buf.tobytes())
+    ok, jpg = cv2.imencode(".jpg", bgr, _JPEG_PARAMS)
+    if ok and len(jpg) <= JPEG_SHARE * len(png):
+        return _data_uri("image/jpeg", jpg.tobytes())
+    return _data_uri("image/png", png.tobytes())
 
 
-def _geometry(labels: np.ndarray) -> BagMetrics:
+def _geometry(labels: np.ndarray, hull: str = "rim") -> BagMetrics:
     """The opening geometry of a class map (the hull and the ellipse do not depend on the calibration)."""
     n = float(labels.size)
-    return compute_metrics(Segmentation(labels, 0), BagCalibration(n, n))
+    return compute_metrics(Segmentation(labels, 0), BagCalibration(n, n), hull="bag" if hull == "bag" else "rim")
 
 
-def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndarray, str]:
-    """The step image with the rim hull and the PCA ellipse drawn on its frame (left) half.
+def bag_hull_from_labels(metrics: Mapping[str, Any], labels: np.ndarray | None) -> dict[str, Any] | None:
+    """A frame's bag-hull A_CH, E_CH, valid and reason, recomputed from its class map and its logged S.
+
+    For a run log written before the bag hull's metrics were logged (``bag_hull``): S is
+    the bag's pixels over the flat bag's area, so the class map and S give that area, the
+    bag hull's normaliser; the plausibility limits are the paper's. None without a class
+    map or with no bag (S 0).
+    """
+    s = _number(metrics.get("S"))
+    if labels is None or not s or not math.isfinite(s):
+        return None
+    bag_px = float(np.count_nonzero(labels))
+    if not bag_px:
+        return None
+    flat = bag_px / s
+    m = compute_metrics(Segmentation(labels, 0), BagCalibration(flat, flat), hull="bag")
+    return {"A_CH": m.hull_area_ratio, "E_CH": m.elongation, "valid": m.valid, "reason": m.reason}
+
+
+def annotate_step(image: np.ndarray, labels: np.ndarray | None, hull: str = "rim") -> tuple[np.ndarray, str]:
+    """The step image with a convex hull and its PCA ellipse drawn on its frame (left) half.
 
     The step image is a caption bar over ``[frame | overlay]``, each the class map's size
     times an integer scale (:meth:`~autobag_bt.trial.runlog.RunLog.step_image`).
@@ -229,6 +336,7 @@ def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndar
     Args:
         image: The step image (BGR).
         labels: Its class map; ``None``: nothing is drawn.
+        hull: Whose hull: ``"rim"`` (the paper's) or ``"bag"`` (the whole bag's, AB-P's).
 
     Returns:
         The image (a copy, drawn on) and a note on what was drawn.
@@ -241,7 +349,7 @@ def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndar
     bar = out.shape[0] - h * scale
     if scale < 1 or bar < 0 or out.shape[1] != 2 * w * scale:
         return out, f"the class map ({w}x{h}) does not fit the step image: hull and ellipse not drawn"
-    m = _geometry(labels)
+    m = _geometry(labels, hull)
     shift = 4
     one = 1 << shift
 
@@ -250,11 +358,11 @@ def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndar
 
     thick = max(1, scale)
     if m.rim_hull is None:
-        return out, "no rim pixels: no hull"
+        return out, f"no {hull} pixels: no {hull} hull"
     pts = np.array([px(p) for p in m.rim_hull], np.int32).reshape(-1, 1, 2)
     cv2.polylines(out, [pts], True, HULL_BGR, thick + 1, cv2.LINE_AA, shift)
     if m.opening_centre is None or m.major_axis is None or m.minor_axis is None:
-        return out, f"rim hull drawn ({len(m.rim_hull)} points, no area): no ellipse"
+        return out, f"{hull} hull drawn ({len(m.rim_hull)} points, no area): no ellipse"
     c = px(m.opening_centre)
     a, b = m.major_axis_length / 2 * scale, m.minor_axis_length / 2 * scale
     angle = math.degrees(math.atan2(m.major_axis[1], m.major_axis[0]))
@@ -263,26 +371,33 @@ def annotate_step(image: np.ndarray, labels: np.ndarray | None) -> tuple[np.ndar
         d = (round(axis[0] * length * one), round(axis[1] * length * one))
         cv2.line(out, (c[0] - d[0], c[1] - d[1]), (c[0] + d[0], c[1] + d[1]), ELLIPSE_BGR, 1, cv2.LINE_AA, shift)
     return out, (
-        f"rim hull ({len(m.rim_hull)} points, {m.hull_area_px:.0f} px²) and its PCA ellipse "
+        f"{hull} hull ({len(m.rim_hull)} points, {m.hull_area_px:.0f} px²) and its PCA ellipse "
         f"({m.major_axis_length:.1f} x {m.minor_axis_length:.1f} px, E_CH {m.elongation:.2f}) drawn on the frame"
     )
 
 
-def _step_figure(run: Path, rel: str | None) -> tuple[str, str]:
-    """``<img>`` HTML of a step image, annotated, and its note; ``("", why)`` without an image."""
+def _step_figure(run: Path, rel: str | None, hull: str = "rim", shrink: int = 1) -> tuple[str, str, np.ndarray | None]:
+    """``<img>`` HTML of a step image with ``hull`` drawn, its note and its class map; ``("", why, None)`` without.
+
+    ``shrink`` > 1 embeds the image at 1/``shrink`` of its size, shown at its full size.
+    """
     if not rel:
-        return "", "no step image"
+        return "", "no step image", None
     path = run / rel
     image = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if image is None:
-        return "", f"{rel}: missing or not an image"
+        return "", f"{rel}: missing or not an image", None
     labels_path = path.with_name(path.stem + "_labels.png")
     labels = cv2.imread(str(labels_path), cv2.IMREAD_UNCHANGED) if labels_path.is_file() else None
     if labels is not None and labels.ndim != 2:
         labels = None
-    annotated, note = annotate_step(image, labels)
-    alt = html.escape(f"{rel}: frame with rim hull and PCA ellipse | segmentation overlay")
-    return f'<img class="step" src="{_png_uri(annotated)}" alt="{alt}" title="{html.escape(rel)}">', note
+    annotated, note = annotate_step(image, labels, hull)
+    alt = html.escape(f"{rel}: frame with {hull} hull and PCA ellipse | segmentation overlay")
+    h, w = annotated.shape[:2]
+    if shrink > 1:
+        annotated = cv2.resize(annotated, (max(1, w // shrink), max(1, h // shrink)), interpolation=cv2.INTER_AREA)
+    size = f' width="{w}" height="{h}"'
+    return f'<img class="step" src="{image_uri(annotated)}"{size} alt="{alt}" title="{html.escape(rel)}">', note, labels
 
 
 # ----------------------------------------------------------------------------- the tree
@@ -417,20 +532,25 @@ def transcode_webm(mp4: Path) -> bytes | None:
         cap.release()
 
 
-def video_html(run: Path, page_dir: Path, limit: int) -> tuple[str, str]:
-    """The trial video's HTML and how it was put in (``"embedded"``, ``"linked"`` or ``"none"``)."""
+def video_html(run: Path, page_dir: Path, limit: int, link: str | None = None) -> tuple[str, str]:
+    """The trial video's HTML and how it was put in (``"embedded"``, ``"linked"`` or ``"none"``).
+
+    ``link``: link the video whatever its size, for this reason.
+    """
     mp4 = run / "trial.mp4"
     if not mp4.is_file():
         return '<p class="note">No video: the run wrote no trial.mp4.</p>', "none"
     size = mp4.stat().st_size
-    webm = transcode_webm(mp4) if size <= 4 * limit else None
+    webm = transcode_webm(mp4) if size <= 4 * limit and link is None else None
     if webm is not None and len(webm) <= limit:
         return (
             f'<video id="trial-video" controls muted preload="metadata" src="{_data_uri("video/webm", webm)}"></video>'
             f'<p class="note">trial.mp4 ({_mib(size)}), transcoded to WebM/VP8 ({_mib(len(webm))}) and embedded.</p>',
             "embedded",
         )
-    if webm is None:
+    if link is not None:
+        why = link
+    elif webm is None:
         why = "over 4x the embedding limit, not transcoded" if size > 4 * limit else "could not be transcoded to WebM"
     else:
         why = f"its WebM ({_mib(len(webm))}) is over the {_mib(limit)} embedding limit"
@@ -510,7 +630,7 @@ def _fmt(v: float | None) -> str:
 
 def _bar(label: str, value: float | None, lo: float, hi: float, marks: list[tuple[str, float]]) -> str:
     """An inline-SVG bar of ``value`` on ``[lo, hi]``, with a tick at each threshold."""
-    width, x0, x1 = 360, 52, 300
+    width, x0, x1 = 380, 72, 320
 
     def x(v: float) -> float:
         return x0 + (min(max(v, lo), hi) - lo) / (hi - lo) * (x1 - x0)
@@ -536,18 +656,43 @@ def _bar(label: str, value: float | None, lo: float, hi: float, marks: list[tupl
     return "".join(parts)
 
 
-def metrics_html(metrics: Mapping[str, Any] | None, th: Thresholds) -> str:
-    """S, A_CH and E_CH as bars with their thresholds, and the flowchart's tests on them with pass/fail marks."""
+HULL_WORDS = {"rim": "the rim's convex hull", "bag": "the whole bag's convex hull (source: bag)"}
+"""How a page names the hull an opening check measures."""
+
+
+def _hull_metrics(metrics: Mapping[str, Any], hull: str) -> tuple[float | None, float | None, Any, str] | None:
+    """A_CH, E_CH, valid and reason of ``hull`` in a frame's logged metrics; None if the log has none of that hull."""
+    m = metrics if hull == "rim" else metrics.get("bag_hull")
+    if not isinstance(m, Mapping):
+        return None
+    return _number(m.get("A_CH")), _number(m.get("E_CH")), m.get("valid"), str(m.get("reason") or "")
+
+
+def metrics_html(metrics: Mapping[str, Any] | None, th: Thresholds, bag_note: str = "") -> str:
+    """S, A_CH and E_CH as bars with their thresholds, and the flowchart's tests on them with pass/fail marks.
+
+    A_CH and E_CH are those of the hull the tree's opening checks measure
+    (:attr:`Thresholds.hulls`): the rim's (``A_CH``, ``E_CH`` of the logged metrics) or
+    the whole bag's (their ``bag_hull``), each bar and test naming its hull. A frame whose
+    log holds no metrics of that hull gets its tests marked n/a, and says so.
+
+    Args:
+        metrics: The frame's logged metrics.
+        th: The thresholds.
+        bag_note: How the bag hull's metrics were had, where not logged (recomputed).
+    """
     if not metrics:
         return '<p class="na">no metrics</p>'
     t = th.values
-    s, a, e = _number(metrics.get("S")), _number(metrics.get("A_CH")), _number(metrics.get("E_CH"))
-    valid = metrics.get("valid")
-    bars = [
-        _bar("S", s, 0.0, max(1.0, t["S1"] * 1.5), [("S1", t["S1"])]),
-        _bar("A_CH", a, 0.0, max(1.0, t["A2"] * 1.5), [("A1", t["A1"]), ("A2", t["A2"])]),
-        _bar("E_CH", e, 1.0, max(6.0, t["E1"] * 1.3), [("E2", t["E2"]), ("E1", t["E1"])]),
-    ]
+    s = _number(metrics.get("S"))
+    stage = {1: th.hulls.get("A1", "rim"), 2: th.hulls.get("A2", "rim")}
+    got = {h: _hull_metrics(metrics, h) for h in dict.fromkeys(stage.values())}
+    bars = [_bar("S", s, 0.0, max(1.0, t["S1"] * 1.5), [("S1", t["S1"])])]
+    for h, m in got.items():
+        a, e = (m[0], m[1]) if m is not None else (None, None)
+        n = [k for k, hh in stage.items() if hh == h]
+        bars.append(_bar(f"A_CH {h}", a, 0.0, max(1.0, t["A2"] * 1.5), [(f"A{k}", t[f"A{k}"]) for k in n]))
+        bars.append(_bar(f"E_CH {h}", e, 1.0, max(6.0, t["E1"] * 1.3), [(f"E{k}", t[f"E{k}"]) for k in reversed(n)]))
 
     def ge(v: float | None, k: str) -> bool | None:
         return None if v is None else v >= t[k]
@@ -555,29 +700,43 @@ def metrics_html(metrics: Mapping[str, Any] | None, th: Thresholds) -> str:
     def le(v: float | None, k: str) -> bool | None:
         return None if v is None else v <= t[k]
 
-    def both(p: bool | None, q: bool | None) -> bool | None:
-        return None if p is None or q is None else bool(valid) and p and q
-
-    tests = [
-        ("S ≥ S1 (expanded: Stage 1 shakes while S < S1)", _fmt(s), t["S1"], ge(s, "S1")),
-        ("A_CH ≥ A1", _fmt(a), t["A1"], ge(a, "A1")),
-        ("E_CH ≤ E1", _fmt(e), t["E1"], le(e, "E1")),
-        ("upward opening: valid, A_CH ≥ A1 and E_CH ≤ E1", "", None, both(ge(a, "A1"), le(e, "E1"))),
-        ("A_CH ≥ A2", _fmt(a), t["A2"], ge(a, "A2")),
-        ("E_CH ≤ E2", _fmt(e), t["E2"], le(e, "E2")),
-        ("ready to insert: valid, A_CH ≥ A2 and E_CH ≤ E2", "", None, both(ge(a, "A2"), le(e, "E2"))),
-    ]
+    tests = [("S ≥ S1 (expanded: Stage 1 shakes while S < S1)", _fmt(s), t["S1"], ge(s, "S1"))]
+    for k, what in ((1, "upward opening"), (2, "ready to insert")):
+        h = stage[k]
+        a, e, valid, _ = got[h] or (None, None, None, "")
+        pa, pe = ge(a, f"A{k}"), le(e, f"E{k}")
+        tests += [
+            (f"A_CH ≥ A{k} ({h} hull)", _fmt(a), t[f"A{k}"], pa),
+            (f"E_CH ≤ E{k} ({h} hull)", _fmt(e), t[f"E{k}"], pe),
+            (
+                f"{what}: valid, A_CH ≥ A{k} and E_CH ≤ E{k} ({h} hull)",
+                "",
+                None,
+                None if pa is None or pe is None else bool(valid) and pa and pe,
+            ),
+        ]
     rows = "".join(
         f'<tr class="test"><td>{_esc(name)}</td><td>{_esc(v)}</td><td>{"" if lim is None else f"{lim:g}"}</td>'
         f"<td>{_mark(ok)}</td></tr>"
         for name, v, lim, ok in tests
     )
-    reason = metrics.get("reason") or ""
+    notes = []
+    for h, m in got.items():
+        stages = " and ".join(f"Stage {k}'s" for k, hh in stage.items() if hh == h)
+        said = f"A_CH and E_CH of {HULL_WORDS.get(h, h)}: what the tree's opening checks of {stages} test"
+        if m is None:
+            notes.append(f"{said}; this run log holds no {h} hull metrics (and no class map to recompute them from)")
+            continue
+        if h == "bag" and bag_note:
+            said += f" ({bag_note})"
+        if not m[2] and m[3]:
+            said += f"; not valid: {m[3]}"
+        notes.append(said)
     extra = {k: v for k, v in metrics.items() if k not in ("S", "A_CH", "E_CH")}
     return (
         '<div class="bars">' + "<br>".join(bars) + "</div>"
         f'<table class="tests"><tr><th>test</th><th>value</th><th>threshold</th><th>result</th></tr>{rows}</table>'
-        + (f'<p class="note">not valid: {_esc(reason)}</p>' if not valid and reason else "")
+        + "".join(f'<p class="note">{_esc(n)}.</p>' for n in notes)
         + f"<details><summary>all metrics</summary>{_kv_table(extra)}</details>"
     )
 
@@ -600,13 +759,15 @@ def _tree_html(drawer: TreeDrawer | None, tick: dict[str, Any] | None, prefix: s
     )
 
 
-LEGEND = (
-    '<p class="legend">Tree: '
-    + "".join(f'<span style="background:{c}">{s}</span>' for s, c in STATUS_COLOURS.items())
-    + '<span style="background:#fff;border-style:dashed;color:#909090">not visited</span>'
-    + ' Frame: <span style="color:#0aa;border-color:#0aa">rim convex hull</span>'
-    + '<span style="color:#c80;border-color:#c80">PCA ellipse and axes</span></p>'
-)
+def legend(hull: str = "rim") -> str:
+    """The page's key: the tree's colours, and what is drawn on each frame (``hull``'s convex hull)."""
+    return (
+        '<p class="legend">Tree: '
+        + "".join(f'<span style="background:{c}">{s}</span>' for s, c in STATUS_COLOURS.items())
+        + '<span style="background:#fff;border-style:dashed;color:#909090">not visited</span>'
+        + f' Frame: <span style="color:#0aa;border-color:#0aa">{_esc(HULL_WORDS.get(hull, hull))}</span>'
+        + '<span style="color:#c80;border-color:#c80">PCA ellipse and axes</span></p>'
+    )
 
 
 def _page(title: str, body: str) -> str:
@@ -653,7 +814,12 @@ def steps_of(events: list[dict[str, Any]]) -> list[Step]:
     return out
 
 
-def _step_section(run: Path, step: Step, n: int, th: Thresholds, drawer: TreeDrawer | None) -> str:
+def drawn_hull(th: Thresholds) -> str:
+    """The hull drawn on a page's frames: the one Stage 2's readiness check (A2, E2) measures, before the insertion."""
+    return th.hulls.get("A2", "rim")
+
+
+def _step_section(run: Path, step: Step, n: int, th: Thresholds, drawer: TreeDrawer | None, shrink: int = 1) -> str:
     e = step.event
     if e.get("event") == "initial":
         sid, title = "initial", "Initial frame"
@@ -688,10 +854,18 @@ def _step_section(run: Path, step: Step, n: int, th: Thresholds, drawer: TreeDra
             + (f"<h3>Not written</h3>{_kv_table(errors)}" if errors else "")
         )
         title += f" — {outcome.get('status', 'no outcome')}"
-    img, note = _step_figure(run, image_rel)
+    img, note, labels = _step_figure(run, image_rel, drawn_hull(th), shrink)
+    if img and "bag" in th.hulls.values():
+        note += "; the caption's A and E (written as the trial ran) are the rim hull's"
+    bag_note = ""
+    if metrics and "bag" in th.hulls.values() and not isinstance(metrics.get("bag_hull"), Mapping):
+        bag = bag_hull_from_labels(metrics, labels)  # a run log written before the bag hull's metrics were logged
+        if bag is not None:
+            metrics, bag_note = {**metrics, "bag_hull": bag}, "recomputed from the class map and S: not logged"
     return (
         f'<section class="step" id="{_esc(sid)}" data-step="{n}"><h2>{_esc(title)}</h2><div class="cols">'
-        f'<div>{img}<p class="note">{_esc(note)}</p><h3>Metrics after</h3>{metrics_html(metrics, th)}{action}</div>'
+        f'<div>{img}<p class="note">{_esc(note)}</p><h3>Metrics after</h3>'
+        f"{metrics_html(metrics, th, bag_note)}{action}</div>"
         '<div class="treecol">' + _tree_html(drawer, step.tick, f"s{n}_", step.tick_why) + "</div></div></section>"
     )
 
@@ -711,8 +885,14 @@ def trial_page(
     video_limit: int = VIDEO_LIMIT,
     overrides: Mapping[str, Any] | None = None,
     back: Path | None = None,
-) -> tuple[str, str]:
-    """The HTML of a run directory's page, and how its video went in (:func:`video_html`).
+    max_page: int = MAX_PAGE,
+) -> tuple[str, str, list[str]]:
+    """The HTML of a run directory's page, how its video went in (:func:`video_html`), and what the size cap cut.
+
+    A page over ``max_page`` bytes links its video instead of embedding it; one still
+    over it embeds its step images at half their size (shown at full size). A page still
+    over it is written as it is. The page says what was done, and so does the list
+    returned (empty for a page within the cap as made).
 
     Args:
         run: The run directory.
@@ -720,13 +900,14 @@ def trial_page(
         video_limit: Largest WebM (bytes) embedded.
         overrides: Tree parameter overrides the trial ran with (a sweep's ``--set``).
         back: A sweep page to link back to.
+        max_page: Largest page (bytes) made without linking the video or halving the frames.
 
     Raises:
         ReportError: If ``run`` is no run directory or its ``result.json`` is unreadable.
     """
     result = _load_run(run)
     events = read_events(run / "log.jsonl")
-    th = tree_thresholds(result, overrides)
+    th = tree_thresholds(result, overrides, run)
     drawer = None
     tree_note = ""
     if (run / "tree.dot").is_file():
@@ -734,9 +915,7 @@ def trial_page(
             drawer = TreeDrawer((run / "tree.dot").read_text())
         except (OSError, UnicodeDecodeError, ValueError) as e:
             tree_note = f"tree.dot could not be read ({type(e).__name__}: {e}): the tree is not drawn"
-    video, how = video_html(run, page.parent, video_limit)
     steps = steps_of(events)
-    sections = "".join(_step_section(run, s, n, th, drawer) for n, s in enumerate(steps))
     actions = [s.event for s in steps if s.event.get("event") == "action"]
     toc = " ".join(
         f'<a href="#action-{_esc(a.get("index"))}">#{_esc(a.get("index"))} '
@@ -745,24 +924,56 @@ def trial_page(
     )
     scalars = {k: v for k, v in result.items() if not isinstance(v, (dict, list))}
     nested = {k: v for k, v in result.items() if isinstance(v, (dict, list))}
-    th_rows = "".join(f"<tr><th>{k}</th><td>{v:g}</td></tr>" for k, v in th.values.items())
+    th_rows = "".join(
+        f"<tr><th>{k}</th><td>{v:g}</td><td>{_esc(th.hulls[k] + ' hull') if k in th.hulls else 'S: bag area'}</td></tr>"
+        for k, v in th.values.items()
+    )
     back_link = ""
     if back is not None:
         back_link = f'<nav><a href="{_esc(Path(os.path.relpath(back, page.parent)).as_posix())}">⟵ sweep</a></nav>'
 
-    body = (
-        f"{back_link}<h1>Trial {_esc(run.name)} {_badge(result.get('status', '?'))}</h1>"
-        f'<p>{_esc(result.get("message", ""))}</p><div class="cols"><div><h3>Result</h3>{_kv_table(scalars)}'
-        + "".join(f"<details><summary>{_esc(k)}</summary>{_value(v)}</details>" for k, v in nested.items())
-        + f"</div><div><h3>Thresholds</h3><table>{th_rows}</table>"
-        f'<p class="note">From {_esc(th.source)}.</p>'
-        + "".join(f'<p class="note">{_esc(n)}</p>' for n in th.notes)
-        + f"<h3>Video</h3>{video}</div></div>"
-        f"<p>{len(actions)} action(s): {toc}</p>{LEGEND}"
-        + (f'<p class="note">{_esc(tree_note)}</p>' if tree_note else "")
-        + (sections or '<p class="na">The run log holds no frame or action.</p>')
-    )
-    return _page(f"autobag-bt trial {run.name}", body), how
+    def build(video: str, sections: str, cut: list[str]) -> str:
+        body = (
+            f"{back_link}<h1>Trial {_esc(run.name)} {_badge(result.get('status', '?'))}</h1>"
+            f"<p>{_esc(result.get('message', ''))}</p>"
+            + "".join(f'<p class="note size-cap">{_esc(c)}</p>' for c in cut)
+            + f'<div class="cols"><div><h3>Result</h3>{_kv_table(scalars)}'
+            + "".join(f"<details><summary>{_esc(k)}</summary>{_value(v)}</details>" for k, v in nested.items())
+            + f"</div><div><h3>Thresholds</h3><table>{th_rows}</table>"
+            f'<p class="note">From {_esc(th.source)}.</p>'
+            + "".join(f'<p class="note">{_esc(n)}</p>' for n in th.notes)
+            + f"<h3>Video</h3>{video}</div></div>"
+            f"<p>{len(actions)} action(s): {toc}</p>{legend(drawn_hull(th))}"
+            + (f'<p class="note">{_esc(tree_note)}</p>' if tree_note else "")
+            + (sections or '<p class="na">The run log holds no frame or action.</p>')
+        )
+        return _page(f"autobag-bt trial {run.name}", body)
+
+    def sections_at(shrink: int) -> str:
+        return "".join(_step_section(run, s, n, th, drawer, shrink) for n, s in enumerate(steps))
+
+    cap = f"the {_mib(max_page)} page cap (--max-page-mib)"
+    video, how = video_html(run, page.parent, video_limit)
+    sections = sections_at(1)
+    cut: list[str] = []
+    text = build(video, sections, cut)
+    if len(text.encode()) > max_page and how == "embedded":
+        why = f"with it embedded the page was {_mib(len(text.encode()))}, over {cap}"
+        video, how = video_html(run, page.parent, video_limit, link=why)
+        cut.append(f"Page size: the video is linked, not embedded: {why}.")
+        text = build(video, sections, cut)
+    if len(text.encode()) > max_page and steps:
+        size = len(text.encode())
+        sections = sections_at(2)
+        cut.append(
+            f"Page size: the step images are embedded at half their size: at full size the page was "
+            f"{_mib(size)}, over {cap}."
+        )
+        text = build(video, sections, cut)
+    if len(text.encode()) > max_page:
+        cut.append(f"Page size: {_mib(len(text.encode()))} even so, over {cap}; written as it is.")
+        text = build(video, sections, cut)
+    return text, how, cut
 
 
 def write_trial_report(
@@ -772,8 +983,12 @@ def write_trial_report(
     video_limit: int = VIDEO_LIMIT,
     overrides: Mapping[str, Any] | None = None,
     back: Path | None = None,
+    max_page: int = MAX_PAGE,
 ) -> tuple[Path, str]:
     """Write a run directory's page (default ``RUN_DIR/report.html``); return it and how the video went in.
+
+    What the page size cap (``max_page``, :func:`trial_page`) cut is said on the page and
+    on stderr.
 
     Raises:
         ReportError: Bad input; nothing was written.
@@ -781,8 +996,10 @@ def write_trial_report(
     page = out if out is not None else run / REPORT_NAME
     _load_run(run)
     _check_out(page)
-    text, how = trial_page(run, page, video_limit=video_limit, overrides=overrides, back=back)
+    text, how, cut = trial_page(run, page, video_limit=video_limit, overrides=overrides, back=back, max_page=max_page)
     write_atomic(page, text)
+    for c in cut:
+        print(f"autobag-bt report: {page}: {c}", file=sys.stderr)
     return page, how
 
 
@@ -836,7 +1053,12 @@ TRIAL_COLUMNS = ("status", "actions", "open_bag", "placed", "contained", "succes
 
 
 def write_sweep_report(
-    sweep: Path, out: Path | None = None, *, video_limit: int = VIDEO_LIMIT, progress: bool = True
+    sweep: Path,
+    out: Path | None = None,
+    *,
+    video_limit: int = VIDEO_LIMIT,
+    progress: bool = True,
+    max_page: int = MAX_PAGE,
 ) -> tuple[Path, dict[str, int]]:
     """Write a sweep's page (default ``SWEEP_DIR/report.html``) and every trial's page beside its run.
 
@@ -862,7 +1084,9 @@ def write_sweep_report(
     for run in bar:
         rel_run = run.relative_to(sweep).as_posix()
         try:
-            trial, how = write_trial_report(run, video_limit=video_limit, overrides=overrides, back=page)
+            trial, how = write_trial_report(
+                run, video_limit=video_limit, overrides=overrides, back=page, max_page=max_page
+            )
             counts[how] += 1
             result = _read_json_object(run / "result.json")
             link = f'<a href="{_esc(Path(os.path.relpath(trial, page.parent)).as_posix())}">{_esc(rel_run)}</a>'
@@ -897,7 +1121,12 @@ def _progress(runs: list[Path], on: bool) -> Any:
 
 
 def write_report(
-    path: Path, out: Path | None = None, *, video_limit: int = VIDEO_LIMIT, progress: bool = True
+    path: Path,
+    out: Path | None = None,
+    *,
+    video_limit: int = VIDEO_LIMIT,
+    progress: bool = True,
+    max_page: int = MAX_PAGE,
 ) -> tuple[Path, str, dict[str, int]]:
     """Write the page of a run or a sweep directory, whichever ``path`` is.
 
@@ -909,7 +1138,7 @@ def write_report(
         ReportError: Bad input; nothing was written.
     """
     if path.is_dir() and not is_run_dir(path) and is_sweep_dir(path):
-        page, counts = write_sweep_report(path, out, video_limit=video_limit, progress=progress)
+        page, counts = write_sweep_report(path, out, video_limit=video_limit, progress=progress, max_page=max_page)
         return page, "sweep", counts
-    page, how = write_trial_report(path, out, video_limit=video_limit)
+    page, how = write_trial_report(path, out, video_limit=video_limit, max_page=max_page)
     return page, "run", {how: 1}

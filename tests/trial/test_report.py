@@ -20,6 +20,7 @@ import pytest
 from autobag_bt.cli import main
 from autobag_bt.robot.backend import Outcome, OutcomeStatus
 from autobag_bt.tree.loader import load_tree
+from autobag_bt.trial import report, thresholds
 from autobag_bt.trial.loop import TrialLoop
 from autobag_bt.trial.report import REPORT_NAME, tree_thresholds, write_report
 from autobag_bt.trial.runlog import RunLog
@@ -158,6 +159,191 @@ def test_thresholds_follow_the_trees_parameters():
     th = tree_thresholds({"tree": TREE}, {"S1": 0.6})
     assert th.values["S1"] == 0.6 and th.values["A2"] == 0.45 and TREE in th.source and "S1=0.6" in th.source
     assert "PAPER" in tree_thresholds({"tree": "no/such/tree.yaml"}).source
+
+
+def _th_rows(page: str) -> dict[str, str]:
+    """The page's threshold table: value by name."""
+    table = page.split("<h3>Thresholds</h3>")[1].split("</table>")[0]
+    return dict(re.findall(r"<tr><th>(\w+)</th><td>([^<]*)</td>", table))
+
+
+def test_a_trial_records_its_thresholds_and_its_page_needs_no_tree_file(tmp_path, monkeypatch):
+    from autobag_bt.robot import registry as backend_registry
+    from autobag_bt.trial.compose import TrialConfig, run_trial
+    from tests.doubles import BackendEntryPoint, TruthBackend
+
+    backend = TruthBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"})
+    entry = BackendEntryPoint(lambda **o: backend)
+    monkeypatch.setattr(backend_registry, "registered_backends", lambda: {"scripted": entry})
+    run = tmp_path / "run"
+    cfg = TrialConfig(TREE, backend="scripted", perception="oracle", out=run, parameters={"S1": 0.6})
+    run_trial(cfg, status=None)
+    recorded = json.loads((run / "result.json").read_text())["thresholds"]
+    assert recorded["values"] == {"S1": 0.6, "A1": 0.15, "E1": 4.5, "A2": 0.45, "E2": 2.88}
+    elsewhere = tmp_path / "elsewhere"  # no trees/ here: the relative tree path names nothing
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    page = write_report(run, progress=False)[0].read_text()
+    assert _th_rows(page)["S1"] == "0.6"
+    assert "From result.json: the tree&#x27;s condition nodes as the trial ran (trees/autobag.yaml with S1=0.6)" in page
+
+
+def test_an_older_result_finds_its_relative_tree_above_the_run_directory_not_in_the_cwd(run_dir, tmp_path, monkeypatch):
+    # Before trials recorded their thresholds, result.json named the tree as given (relative to
+    # where `run` ran): the report must find it from any directory.
+    project = tmp_path / "project"
+    (project / "trees").mkdir(parents=True)
+    (project / "trees" / "small.yaml").write_text(
+        "version: 1\ntree: {type: BagAreaBelow, name: Small?, threshold: 0.42}\n"
+    )
+    run = project / "runs" / "r1"
+    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns(REPORT_NAME))
+    result = json.loads((run / "result.json").read_text())
+    assert "thresholds" not in result  # as an older run wrote it
+    (run / "result.json").write_text(json.dumps({**result, "tree": "trees/small.yaml"}))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    page = write_report(run, progress=False)[0].read_text()
+    assert _th_rows(page)["S1"] == "0.42" and _th_rows(page)["A2"] == "0.45"  # A2: no node, the paper's
+    assert f"found under {project}, above the run directory" in page and "as it is now" in page
+    # Not above the run directory nor here: this checkout's own trees/ (the run named one of them).
+    th = tree_thresholds({"tree": TREE}, run=tmp_path / "nowhere")
+    assert "found in the checkout" in th.source and "PAPER" not in th.source
+
+
+AB_P = "trees/ablations/ab_p.yaml"
+
+
+@pytest.fixture(scope="module")
+def ab_p_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run of AB-P, whose opening checks measure the whole bag's hull (``source: bag``), as run_trial records it."""
+    out = tmp_path_factory.mktemp("ab_p")
+    backend = ScriptedBackend(bag_states(), "upward", transitions={"Rotate": "upward", "Dilate": "ready"})
+    ctx = make_context(backend, threaded=True)
+    root = load_tree(AB_P)
+    extra = {"tree": AB_P, "thresholds": thresholds.run_record(root)}
+    TrialLoop(root, ctx, log=RunLog(out), period=0.001, out=None).run(extra=extra)
+    ctx.executor.close()
+    return out
+
+
+def _test_row(section: str, name: str) -> str:
+    """The value cell of one flowchart test of a section."""
+    return re.search(rf"<td>{re.escape(name)}</td><td>([^<]*)</td>", section)[1]
+
+
+def test_an_ab_p_page_shows_the_bag_hull_metrics_its_tree_decided_on(ab_p_run, page, tmp_path):
+    initial = _events(ab_p_run, "initial")[0]["metrics"]
+    rim, bag = initial, initial["bag_hull"]  # the run log has both hulls' A_CH and E_CH
+    assert all("bag_hull" in a["metrics_after"] for a in _events(ab_p_run, "action"))
+    assert abs(rim["A_CH"] - bag["A_CH"]) > 0.05  # this frame's two hulls differ: the page must show the bag's
+    ab_p_page = write_report(ab_p_run, tmp_path / "ab_p.html", progress=False)[0].read_text()
+    assert json.loads((ab_p_run / "result.json").read_text())["thresholds"]["hulls"]["A2"] == "bag"
+    assert re.search(r"<tr><th>A2</th><td>0.45</td><td>bag hull</td></tr>", ab_p_page)
+    text = _sections(ab_p_page)["initial"]
+    assert _test_row(text, "A_CH ≥ A2 (bag hull)") == f"{bag['A_CH']:.3f}"
+    assert _test_row(text, "E_CH ≤ E1 (bag hull)") == f"{bag['E_CH']:.3f}"
+    assert "(rim hull)" not in text and "A_CH and E_CH of the whole bag&#x27;s convex hull (source: bag)" in text
+    assert "bag hull (" in text  # the bag's hull is drawn on the frame, not the rim's
+    # AutoBag's page tests the rim's hull, and says so.
+    assert "A_CH ≥ A2 (rim hull)" in page and "(bag hull)" not in page
+
+    # A run logged before the bag hull's metrics were, and whose result.json records no thresholds:
+    # the tree file says which hull, and the class map and S give the bag hull's metrics again.
+    old = tmp_path / "old"
+    shutil.copytree(ab_p_run, old, ignore=shutil.ignore_patterns(REPORT_NAME))
+    lines = []
+    for line in (old / "log.jsonl").read_text().splitlines():
+        e = json.loads(line)
+        for key in ("metrics", "metrics_after"):
+            if isinstance(e.get(key), dict):
+                e[key].pop("bag_hull", None)
+        lines.append(json.dumps(e))
+    (old / "log.jsonl").write_text("\n".join(lines) + "\n")
+    result = json.loads((old / "result.json").read_text())
+    del result["thresholds"]
+    (old / "result.json").write_text(json.dumps(result))
+    old_text = _sections(write_report(old, progress=False)[0].read_text())["initial"]
+    assert _test_row(old_text, "A_CH ≥ A2 (bag hull)") == f"{bag['A_CH']:.3f}"
+    assert _test_row(old_text, "E_CH ≤ E2 (bag hull)") == f"{bag['E_CH']:.3f}"
+    assert "recomputed from the class map and S" in old_text
+
+
+def _photo_like(run_dir: Path, root: Path) -> Path:
+    """A copy of the run with its step images made photo-like (shaded and grainy, as a render or a camera's)."""
+    run = root / "photo"
+    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns(REPORT_NAME))
+    rng = np.random.default_rng(0)
+    for path in (run / "steps").glob("*.png"):
+        if path.stem.endswith("_labels"):
+            continue
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR).astype(np.float32)
+        h, w = image.shape[:2]
+        shade = np.linspace(-25, 25, w, dtype=np.float32)[None, :, None] + rng.normal(0, 6, (h, w, 1))
+        cv2.imwrite(str(path), np.clip(image + shade, 0, 255).astype(np.uint8))
+    return run
+
+
+def _images(page: str) -> list[tuple[str, np.ndarray, dict]]:
+    """Each ``<img>``'s MIME type, decoded image and attributes."""
+    out = []
+    for tag, a in _tags(page):
+        if tag == "img":
+            head, data = (a["src"] or "").split(",", 1)
+            image = cv2.imdecode(np.frombuffer(base64.b64decode(data), np.uint8), cv2.IMREAD_COLOR)
+            out.append((head.removeprefix("data:").removesuffix(";base64"), image, a))
+    return out
+
+
+def test_rendered_frames_are_embedded_as_jpeg_and_flat_ones_stay_png(run_dir, page, tmp_path, monkeypatch):
+    assert {mime for mime, _, _ in _images(page)} == {"image/png"}  # flat synthetic frames: PNG is smaller, lossless
+    run = _photo_like(run_dir, tmp_path)
+    jpeg = write_report(run, tmp_path / "jpeg.html", progress=False)[0]
+    shown = _images(jpeg.read_text())
+    assert shown and {mime for mime, _, _ in shown} == {"image/jpeg"}
+    for _, image, a in shown:  # full size, and close to the step image
+        step = cv2.imread(str(run / a["title"]), cv2.IMREAD_COLOR)
+        assert image.shape == step.shape and (int(a["width"]), int(a["height"])) == (step.shape[1], step.shape[0])
+        assert np.abs(image.astype(int) - step).mean() < 4
+    monkeypatch.setattr(report, "JPEG_SHARE", 0.0)  # every frame as PNG, as before
+    png = write_report(run, tmp_path / "png.html", progress=False)[0]
+    assert jpeg.stat().st_size < 0.75 * png.stat().st_size
+
+
+def test_a_page_over_the_size_cap_links_its_video_then_halves_its_frames_and_says_so(run_dir, tmp_path, capsys):
+    full = write_report(run_dir, tmp_path / "full.html", progress=False)[0].stat().st_size
+    linked = write_report(run_dir, tmp_path / "linked.html", video_limit=0, progress=False)[0].stat().st_size
+    assert linked < full
+    # Between the two: the video is linked, and the frames stay as they were.
+    cap = (linked + full) // 2
+    path, _, videos = write_report(run_dir, tmp_path / "capped.html", progress=False, max_page=cap)
+    text = path.read_text()
+    assert videos == {"linked": 1} and len(text.encode()) <= cap
+    assert "Page size: the video is linked, not embedded: with it embedded the page was" in text
+    assert "--max-page-mib" in text and "half their size" not in text
+    assert all(image.shape[1] == int(a["width"]) for _, image, a in _images(text))
+    assert f"{path}: Page size: the video is linked" in capsys.readouterr().err
+    # Far too small: the frames are embedded at half size too (shown at full size), and the page says it is over.
+    text = write_report(run_dir, tmp_path / "tiny.html", progress=False, max_page=1024)[0].read_text()
+    assert "the step images are embedded at half their size" in text and "even so, over the 1 KiB page cap" in text
+    for _, image, a in _images(text):
+        assert image.shape[1] == int(a["width"]) // 2 and image.shape[0] == int(a["height"]) // 2
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "big"])
+def test_a_bad_page_cap_is_refused_naming_the_option_and_its_range(run_dir, capsys, value):
+    with pytest.raises(SystemExit) as exit_:
+        main(["report", str(run_dir), "--max-page-mib", value])
+    assert exit_.value.code == 2
+    (line,) = [x for x in capsys.readouterr().err.splitlines() if "error:" in x]
+    assert "argument --max-page-mib:" in line and "MiB > 0" in line
+
+
+def test_the_page_cap_option_reaches_the_page(run_dir, tmp_path, capsys):
+    out = tmp_path / "p.html"
+    assert main(["report", str(run_dir), "--out", str(out), "--max-page-mib", "0.01"]) == 0
+    assert "over the 10 KiB page cap (--max-page-mib)" in out.read_text()
 
 
 def test_out_elsewhere_with_no_embedding_links_the_video_relative(run_dir, tmp_path, capsys):
