@@ -26,7 +26,12 @@ COMPRESS_WEIGH = 0.3
 COMPRESS_CONTACT = 0.4
 """The bag meets the table when the wrist's pull falls below this share of its hanging weight."""
 COMPRESS_DEPTH = 0.05
-"""How far (m) Compress presses on past the contact."""
+"""How far (m) Compress presses on past the contact, at most."""
+COMPRESS_PUSH = math.inf
+"""Push (N) of the film up against the wrist at which Compress stops pressing (inf: only
+:data:`COMPRESS_DEPTH` bounds the press). A film that crumples
+(:attr:`~sim.physics.bag.BagSpec.compression_yield`) can be pressed much deeper: the
+twenty-second note measures 5 N with a 0.6 m depth (``benchmarks/stage1_probe.py --set``)."""
 
 
 def shake(ctx: SkillContext, p: Shake) -> None:
@@ -85,8 +90,9 @@ def compress(ctx: SkillContext, p: Compress) -> None:
 
     "Until contact with the workspace" is read off the wrist: the weight of the hanging bag
     (weighed at the top of each lift) falls as the table takes it; the press goes
-    on :data:`COMPRESS_DEPTH` past that point (never below :data:`COMPRESS_LOW`), which
-    squeezes the air through the opening, and the last press lets go there.
+    on :data:`COMPRESS_DEPTH` past that point (never below :data:`COMPRESS_LOW`), or until
+    the film pushes back with :data:`COMPRESS_PUSH`, which squeezes the air through the
+    opening, and the last press lets go there.
     """
     arm, xy = single_grasp(ctx, p.point, alpha=p.alpha)
     g = ctx.grippers[arm]
@@ -110,7 +116,12 @@ def compress(ctx: SkillContext, p: Compress) -> None:
         ctx.ctl.move({arm: (np.array([xy[0], xy[1], COMPRESS_LOW]), rot)}, speed=COMPRESS_SPEED, stop=touched)
         contacts.append(round(float(g.pos[2]), 3))
         low = max(COMPRESS_LOW, float(g.pos[2]) - COMPRESS_DEPTH)
-        ctx.ctl.move({arm: (np.array([xy[0], xy[1], low]), rot)}, speed=COMPRESS_SPEED)
+        push = LowPass(TORQUE_FILTER, 0.0)
+
+        def pressed(push: LowPass[float] = push) -> bool:
+            return push.update(-g.held_weight(), dt) > COMPRESS_PUSH
+
+        ctx.ctl.move({arm: (np.array([xy[0], xy[1], low]), rot)}, speed=COMPRESS_SPEED, stop=pressed)
         ctx.ctl.wait(p.pause)
     ctx.data["contact_heights_m"] = contacts
     ctx.data["peak_pressure_pa"] = round(float(ctx.ctl.air.pressure), 4)
