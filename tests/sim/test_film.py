@@ -116,16 +116,21 @@ def test_the_scene_gives_mujoco_the_compression_yield_as_its_stretching_yield():
     assert isinstance(soft, BagSpec)
 
 
-def test_the_simulated_bag_runs_the_update_after_every_step_and_stays_within_its_manufactured_size():
+def test_the_linear_film_has_no_update():
     from sim.physics.world import Physics
 
-    linear = Physics(get_bag("train1"))
-    assert linear.film is None
-    ph = Physics(get_bag("train1").with_film(compression_yield=1e-4))
+    assert Physics(get_bag("train1")).film is None
+
+
+@pytest.mark.parametrize("handle_thickness", [None, 2e-5])
+def test_the_simulated_bag_runs_the_update_on_every_flex_and_stays_within_its_manufactured_size(handle_thickness):
+    from sim.physics.world import Physics
+
+    ph = Physics(get_bag("train1").with_film(compression_yield=1e-4, handle_thickness=handle_thickness))
     assert ph.film is not None and ph.film.active
     ph.clear()
     m, d = ph.scene.model, ph.scene.data
-    d.qfrc_applied[:] = 0
     ph.ctl.wait(0.3)  # the standing bag settles under its own weight
-    p = d.plastic[: 3 * m.flex_elemnum[0]]
-    assert p.max() <= 0.0
+    for f in ph.scene.flexes:  # the body, and the handles when they are a flex of their own
+        adr = int(m.flex_plasticadr[f])
+        assert d.plastic[adr : adr + 3 * int(m.flex_elemnum[f])].max() <= 0.0
