@@ -390,8 +390,8 @@ def mujoco_never_built(monkeypatch):
 @pytest.mark.parametrize(
     ("option", "message"),
     [
-        ("air=1", "unknown option 'air'. Options: bag, bending_yield, friction"),
-        ("grip=1", "unknown option 'grip'. Options: bag, bending_yield, friction"),
+        ("air=1", "unknown option 'air'. Options: bag, bending_yield, compression_yield, crease_recovery, friction"),
+        ("grip=1", "unknown option 'grip'. Options: bag, bending_yield, compression_yield, crease_recovery, friction"),
         ("friction=1", "option friction: '1' is not one of 'own', 'shared'"),
         ("resolution=-5x10", "option resolution: -5x10 is out of range; valid: 64x48 to 1280x960 px"),
         ("resolution=1x1", "option resolution: 1x1 is out of range; valid: 64x48 to 1280x960 px"),
