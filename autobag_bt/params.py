@@ -242,6 +242,92 @@ class InsertParams:
 
 
 @dataclass(frozen=True)
+class SideInsertParams:
+    """Side insertion (the "Side Ins." baseline, Supplement): push an object in through a sideways opening.
+
+    The paper says only that "the robot then attempts to insert the object from the side";
+    every value here is ours. The object is held by its top as for InsertObjects, turned so
+    that its axis lies level and points at the bag's centre, and pushed in at a fixed height
+    (the overhead camera cannot see the gap between the layers, so nothing measures it).
+
+    Attributes:
+        height: Height (m) of the object's axis above the table during the push. Not in
+            the paper; 0.04 m: the 4 cm bottle's side clears the table by 2 cm and stays
+            under a top layer lifted a few cm.
+        standoff: Distance (m) outside the entry point at which the object's front starts.
+            Not in the paper; 0.08 m keeps the level object clear of the rim as it comes down.
+        depth: How far (m) past the entry point the object's front is pushed toward the
+            bag's centre. Not in the paper; 0.15 m, a little past the 11 cm the held bottle
+            reaches beyond the fingertips, so the whole bottle is past the rim.
+        push_resist: Push (N) of the film on the object at which the push stops and it is let
+            go where it is. Not in the paper; 15 N, InsertObjects' limit (the film pushed
+            harder only stretches until it throws the bag).
+
+    """
+
+    height: float = 0.04
+    standoff: float = 0.08
+    depth: float = 0.15
+    push_resist: float = 15.0
+
+
+@dataclass(frozen=True)
+class HandleFlingParams:
+    """Grasp both handles, lift the bag into midair, shake it left-right, fling it vertically (the "Handles" baseline).
+
+    The repetitions are the paper's (Supplement: "shakes the bag in the horizontal
+    left-right direction 2 times", "flings the bag vertically 3 times"); amplitudes,
+    frequencies and the height are not in the paper.
+
+    Attributes:
+        shake_repetitions: Horizontal left-right shakes: the paper's 2.
+        fling_repetitions: Vertical flings: the paper's 3.
+        lift_height: Height (m) the handles are lifted to and held at. Not in the paper;
+            0.58 m lets the 49 cm train1 bag hang clear of the table below its handles
+            at the bottom of every fling.
+        shake_amplitude: Half-stroke (m) of each shake along the table's x. Not in the
+            paper; 0.10 m.
+        shake_frequency: Shakes a second (Hz). Not in the paper; 1.0 Hz.
+        fling_amplitude: Half-stroke (m) of each fling, up and down about the lift height.
+            Not in the paper; 0.08 m (the grippers reach at most 0.66 m, inside the 0.70 m limit).
+        fling_frequency: Flings a second (Hz). Not in the paper; 1.0 Hz: the downstroke
+            at up to 0.5 m/s draws air into the mouth.
+
+    """
+
+    shake_repetitions: int = 2
+    fling_repetitions: int = 3
+    lift_height: float = 0.58
+    shake_amplitude: float = 0.10
+    shake_frequency: float = 1.0
+    fling_amplitude: float = 0.08
+    fling_frequency: float = 1.0
+
+
+@dataclass(frozen=True)
+class HeldInsertParams:
+    """Insert an object while one gripper holds the bag (the "Handles" baseline, Supplement).
+
+    "The robot's right gripper releases the handle to grasp the object. Finally, the robot
+    inserts the object at the center of the estimated bag opening while the other gripper
+    still holds the bag." The arm is the paper's; the heights are ours.
+
+    Attributes:
+        release_clearance: Height (m) of the object's bottom above the rim's top (read from
+            depth by the backend, as for Dilate) where it is let go. Not in the paper;
+            0.05 m: the 13 cm bottle clears a hanging bag's rim and drops through the mouth.
+        carry_height: Height (m) the object is carried at to the opening. Not in the paper;
+            0.68 m: the bottle hangs 11 cm below the fingertips, so its bottom (0.57 m)
+            clears the rim of a bag hanging from a 0.58 m gripper by its handle; under the
+            0.70 m limit.
+
+    """
+
+    release_clearance: float = 0.05
+    carry_height: float = 0.68
+
+
+@dataclass(frozen=True)
 class LiftParams:
     """Lift: raise both grippers.
 
@@ -306,6 +392,9 @@ class Parameters:
     dilate: DilateParams = field(default_factory=DilateParams)
     pin_pull: PinPullParams = field(default_factory=PinPullParams)
     insert: InsertParams = field(default_factory=InsertParams)
+    side_insert: SideInsertParams = field(default_factory=SideInsertParams)
+    handle_fling: HandleFlingParams = field(default_factory=HandleFlingParams)
+    held_insert: HeldInsertParams = field(default_factory=HeldInsertParams)
     lift: LiftParams = field(default_factory=LiftParams)
     protocol: Protocol = field(default_factory=Protocol)
     perception_training: PerceptionTrainingParams = field(default_factory=PerceptionTrainingParams)

@@ -51,11 +51,14 @@ class Primitive:
     Attributes:
         kind: Paper name of the primitive, e.g. ``"Shake"``.
         counts_toward_budget: Whether the action budget counts it (Recenter does not).
+        inserts_objects: Whether it puts objects into the bag: the trial has then
+            "proceeded to insertion" (the paper's Open Bag) and #Placed is counted after it.
 
     """
 
     kind: ClassVar[str] = "Primitive"
     counts_toward_budget: ClassVar[bool] = True
+    inserts_objects: ClassVar[bool] = False
 
     def grasp_pixels(self) -> list[Pixel]:
         """The image points the grippers grasp or touch first."""
@@ -313,6 +316,7 @@ class InsertObjects(Primitive):
     """
 
     kind: ClassVar[str] = "InsertObjects"
+    inserts_objects: ClassVar[bool] = True
     targets: tuple[Pixel, ...] = field(default_factory=tuple)
     release_height: float = PAPER.insert.release_height
     first_object: int = 0
@@ -331,6 +335,225 @@ class InsertObjects(Primitive):
 
     def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:  # noqa: D102
         return [(*_xy(camera, p), self.release_height) for p in self.targets]
+
+
+def _check_finite(kind: str, **values: float) -> None:
+    for name, v in values.items():
+        if not math.isfinite(v):
+            raise ValueError(f"{kind}: {name} must be finite, got {v}")
+
+
+def _check_count(kind: str, name: str, n: int, most: int) -> None:
+    if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= most:
+        raise ValueError(f"{kind}: {name} must be a whole number in [0, {most}], got {n!r}")
+
+
+@dataclass(frozen=True)
+class SideInsert(Primitive):
+    """Side insertion (the "Side Ins." baseline, Supplement): push one object in through a sideways opening.
+
+    A free gripper grasps the object at its known pose, turns it level, its axis pointing
+    from ``entry`` toward ``toward``, and pushes it in at ``height`` from ``standoff``
+    outside the entry to ``depth`` past it (or until the film pushes back with
+    ``push_resist``), then lets go and draws back. Meant to follow a Pin-Pull that holds the
+    top layer up (``aim: side_opening``), whose gripper keeps holding; the overhead camera
+    cannot see whether the layers parted, so the push goes in regardless, as in the paper.
+
+    Attributes:
+        entry: Where the object crosses the rim (a rim pixel of the overhead frame).
+        toward: The point the push heads for (the bag's centre).
+        first_object: Index of the object (into the known object poses) that goes in.
+        height: Height (m) of the object's axis during the push.
+        standoff: Distance (m) outside ``entry`` where the object's front starts.
+        depth: Distance (m) past ``entry`` the object's front is pushed to.
+        push_resist: Film push (N) on the object at which the push stops.
+
+    Raises:
+        ValueError: On a negative ``first_object``, a non-positive height, depth or
+            resistance, a negative standoff, or a number that is not finite.
+
+    """
+
+    kind: ClassVar[str] = "SideInsert"
+    inserts_objects: ClassVar[bool] = True
+    entry: Pixel
+    toward: Pixel
+    first_object: int = 0
+    height: float = PAPER.side_insert.height
+    standoff: float = PAPER.side_insert.standoff
+    depth: float = PAPER.side_insert.depth
+    push_resist: float = PAPER.side_insert.push_resist
+
+    def __post_init__(self) -> None:
+        k = self.kind
+        _check_finite(k, height=self.height, standoff=self.standoff, depth=self.depth, push_resist=self.push_resist)
+        _check_finite(k, **{f"entry[{i}]": v for i, v in enumerate(self.entry)})
+        _check_finite(k, **{f"toward[{i}]": v for i, v in enumerate(self.toward)})
+        if self.first_object < 0:
+            raise ValueError(f"{k}: first_object must be >= 0, got {self.first_object}")
+        if self.height <= 0 or self.depth <= 0 or self.push_resist <= 0:
+            raise ValueError(
+                f"{k}: height, depth and push_resist must be > 0, got {self.height}, {self.depth}, {self.push_resist}"
+            )
+        if self.standoff < 0:
+            raise ValueError(f"{k}: standoff must be >= 0, got {self.standoff}")
+
+    @property
+    def objects(self) -> range:
+        """Index of the object this insertion takes."""
+        return range(self.first_object, self.first_object + 1)
+
+    def direction(self, camera: PixelToTable) -> tuple[float, float] | None:
+        """Unit table-frame direction of the push (entry toward ``toward``), or ``None`` where they coincide."""
+        (ex, ey), (tx, ty) = _xy(camera, self.entry), _xy(camera, self.toward)
+        n = math.hypot(tx - ex, ty - ey)
+        return ((tx - ex) / n, (ty - ey) / n) if n > 1e-6 else None
+
+    def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
+        return [self.entry]
+
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:
+        """The path of the object's front: from ``standoff`` outside the entry to ``depth`` past it, at ``height``.
+
+        The gripper is behind the object by the object's length, which only the backend knows.
+        """
+        ex, ey = _xy(camera, self.entry)
+        d = self.direction(camera)
+        if d is None:
+            return [(ex, ey, self.height)]
+        s, h = self.standoff, self.height
+        return [(ex - d[0] * s, ey - d[1] * s, h), (ex, ey, h), (ex + d[0] * self.depth, ey + d[1] * self.depth, h)]
+
+
+@dataclass(frozen=True)
+class HandleFling(Primitive):
+    """Grasp both handles, lift the bag into midair, shake it left-right, fling it up and down (the "Handles" baseline).
+
+    Both grippers grasp (left at ``left``, right at ``right``), rise to ``lift_height``,
+    move together ``shake_repetitions`` times along the table's x by +-``shake_amplitude``
+    at ``shake_frequency``, then ``fling_repetitions`` times in z by +-``fling_amplitude``
+    at ``fling_frequency``, and keep holding the bag in midair (Supplement).
+
+    Attributes:
+        left: The left gripper's grasp point (a handle centre).
+        right: The right gripper's grasp point.
+        shake_repetitions: Horizontal shakes (the paper's 2).
+        fling_repetitions: Vertical flings (the paper's 3).
+        lift_height: Height (m) the grippers hold the bag at.
+        shake_amplitude: Half-stroke (m) of a shake.
+        shake_frequency: Shakes a second (Hz).
+        fling_amplitude: Half-stroke (m) of a fling.
+        fling_frequency: Flings a second (Hz).
+
+    Raises:
+        ValueError: On repetitions outside [0, 20], negative amplitudes, non-positive
+            frequencies, a fling reaching the table (``fling_amplitude >= lift_height``),
+            or a number that is not finite.
+
+    """
+
+    kind: ClassVar[str] = "HandleFling"
+    left: Pixel
+    right: Pixel
+    shake_repetitions: int = PAPER.handle_fling.shake_repetitions
+    fling_repetitions: int = PAPER.handle_fling.fling_repetitions
+    lift_height: float = PAPER.handle_fling.lift_height
+    shake_amplitude: float = PAPER.handle_fling.shake_amplitude
+    shake_frequency: float = PAPER.handle_fling.shake_frequency
+    fling_amplitude: float = PAPER.handle_fling.fling_amplitude
+    fling_frequency: float = PAPER.handle_fling.fling_frequency
+
+    def __post_init__(self) -> None:
+        k = self.kind
+        _check_count(k, "shake_repetitions", self.shake_repetitions, 20)
+        _check_count(k, "fling_repetitions", self.fling_repetitions, 20)
+        _check_finite(
+            k,
+            lift_height=self.lift_height,
+            shake_amplitude=self.shake_amplitude,
+            shake_frequency=self.shake_frequency,
+            fling_amplitude=self.fling_amplitude,
+            fling_frequency=self.fling_frequency,
+        )
+        if self.shake_amplitude < 0 or self.fling_amplitude < 0:
+            raise ValueError(f"{k}: amplitudes must be >= 0, got {self.shake_amplitude}, {self.fling_amplitude}")
+        if self.shake_frequency <= 0 or self.fling_frequency <= 0:
+            raise ValueError(f"{k}: frequencies must be > 0, got {self.shake_frequency}, {self.fling_frequency}")
+        if self.fling_amplitude >= self.lift_height:
+            raise ValueError(
+                f"{k}: fling_amplitude {self.fling_amplitude} m would take the grippers to the table "
+                f"from lift_height {self.lift_height} m"
+            )
+
+    def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
+        return [self.left, self.right]
+
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:
+        """Both grasps, and for each gripper the ends of its shake and its fling strokes."""
+        pts: list[tuple[float, float, float]] = []
+        h, a, f = self.lift_height, self.shake_amplitude, self.fling_amplitude
+        for p in (self.left, self.right):
+            x, y = _xy(camera, p)
+            pts += [(x, y, 0.0), (x - a, y, h), (x + a, y, h), (x, y, h + f), (x, y, h - f)]
+        return pts
+
+
+@dataclass(frozen=True)
+class HeldInsert(Primitive):
+    """Insert one object while the other gripper holds the bag (the "Handles" baseline, Supplement).
+
+    ``release_arm`` lets go of the bag if it holds it, grasps object ``first_object`` at its
+    known pose, carries it at ``carry_height`` over ``target`` (the centre of the
+    estimated opening) and lets it go ``release_clearance`` above the rim's top there (the
+    rim's height is read from depth by the backend, as for Dilate). The other gripper keeps
+    holding the bag throughout.
+
+    Attributes:
+        target: The release point (pixel), the centre of the estimated opening.
+        release_arm: The gripper that lets go of its handle and carries the object (the paper's right).
+        first_object: Index of the object (into the known object poses) that goes in.
+        release_clearance: Height (m) of the object's bottom above the rim's top at release.
+        carry_height: Height (m) of the carrying gripper on its way to the opening.
+
+    Raises:
+        ValueError: On a negative ``first_object``, a negative clearance, a non-positive
+            carry height, or a number that is not finite.
+
+    """
+
+    kind: ClassVar[str] = "HeldInsert"
+    inserts_objects: ClassVar[bool] = True
+    target: Pixel
+    release_arm: Arm = Arm.RIGHT
+    first_object: int = 0
+    release_clearance: float = PAPER.held_insert.release_clearance
+    carry_height: float = PAPER.held_insert.carry_height
+
+    def __post_init__(self) -> None:
+        k = self.kind
+        _check_finite(k, release_clearance=self.release_clearance, carry_height=self.carry_height)
+        _check_finite(k, **{f"target[{i}]": v for i, v in enumerate(self.target)})
+        if self.first_object < 0:
+            raise ValueError(f"{k}: first_object must be >= 0, got {self.first_object}")
+        if self.release_clearance < 0 or self.carry_height <= 0:
+            raise ValueError(
+                f"{k}: release_clearance must be >= 0 and carry_height > 0, got "
+                f"{self.release_clearance}, {self.carry_height}"
+            )
+        if not isinstance(self.release_arm, Arm):
+            raise ValueError(f"{k}: release_arm must be an Arm, got {self.release_arm!r}")
+
+    @property
+    def objects(self) -> range:
+        """Index of the object this insertion takes."""
+        return range(self.first_object, self.first_object + 1)
+
+    def grasp_pixels(self) -> list[Pixel]:  # noqa: D102
+        return [self.target]
+
+    def reach(self, camera: PixelToTable) -> list[tuple[float, float, float]]:
+        """The target at the carry height (the release, lower, is above the rim the backend sees)."""
+        return [(*_xy(camera, self.target), self.carry_height)]
 
 
 @dataclass(frozen=True)
@@ -358,5 +581,8 @@ ALL_PRIMITIVES: tuple[type[Primitive], ...] = (
     PinPull,
     InsertObjects,
     Lift,
+    SideInsert,
+    HandleFling,
+    HeldInsert,
 )
-"""Every primitive type, in the paper's order."""
+"""Every primitive type, in the paper's order; the baselines' (Side Ins., Handles) last."""

@@ -560,7 +560,15 @@ def plan(
     for cls, fn in _PLANNERS.items():
         if isinstance(primitive, cls):
             return fn(c, primitive)
-    raise PlanError(f"{c.kind}: no YuMi motion is defined for this primitive")
+    raise PlanError(
+        f"{c.kind}: no YuMi motion is defined for this primitive (a simulator-only baseline primitive); "
+        "the YuMi backend refuses it"
+    )
+
+
+YUMI_PRIMITIVES: tuple[type[Primitive], ...] = (*_PLANNERS, Dilate, Lift)
+"""The primitives :func:`plan` turns into YuMi steps; it refuses every other (the tier-2
+baselines' SideInsert, HandleFling and HeldInsert run in the simulator only)."""
 
 
 # --------------------------------------------------------------------------- checking

@@ -152,7 +152,7 @@ class Judge:
         """Update the facts after an action ends (called in the executor thread; no rendering)."""
         kind = record.primitive.kind
         self.actions += int(record.counted)
-        if kind == "InsertObjects":
+        if record.primitive.inserts_objects:  # InsertObjects, and the baselines' SideInsert and HeldInsert
             self.open_bag = True
             self.placed = self.truth.objects_in_opening()
         elif kind == "Lift":

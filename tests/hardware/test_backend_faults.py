@@ -421,3 +421,22 @@ def test_observe_uv_switches_the_lights_around_the_uv_frame(
     before, later = sets(reqs[n0:n]), sets(reqs[n:])
     assert before == [(lights.uv, "1"), (lights.room, "0")], f"lights set before the UV frame: {before}"
     assert later == [(lights.uv, "0"), (lights.room, "1")], f"lights set after the UV frame: {later}"
+
+
+@pytest.mark.parametrize(
+    "primitive",
+    [
+        P.SideInsert(entry=CENTRE, toward=(CENTRE[0] - 10, CENTRE[1])),
+        P.HandleFling(left=(CENTRE[0] - 10, CENTRE[1]), right=(CENTRE[0] + 10, CENTRE[1])),
+        P.HeldInsert(target=CENTRE),
+    ],
+    ids=lambda p: p.kind,
+)
+def test_a_baseline_primitive_is_refused_by_name_and_moves_nothing(
+    vc: VirtualYumi, backend: YumiBackend, primitive: P.Primitive
+) -> None:
+    n = len(vc.requests)
+    outcome = backend.execute(primitive, CancelToken())
+    assert outcome.status is OutcomeStatus.REFUSED
+    assert outcome.message.startswith(f"{primitive.kind}: no YuMi motion") and "\n" not in outcome.message
+    assert not _seq_writes(vc.requests[n:]) and not _moving(vc)

@@ -14,12 +14,15 @@ from autobag_bt.primitives import (
     Dilate,
     Flip,
     Fold,
+    HandleFling,
+    HeldInsert,
     InsertObjects,
     Lift,
     PinPull,
     Recenter,
     Rotate,
     Shake,
+    SideInsert,
 )
 from autobag_bt.robot.camera import CameraModel
 from hardware import frames, kinematics, motion
@@ -473,10 +476,11 @@ def _assert_safe(p):
 def test_fuzz_plan_and_check(record_property):
     rng = np.random.default_rng(20230529)
     counts = {"cases": 0, "accepted": 0, "refused_by_check": 0, "plan_error": 0, "targets": 0}
-    per_kind = {cls.kind: [0, 0] for cls in ALL_PRIMITIVES}
+    kinds = motion.YUMI_PRIMITIVES  # the rest are refused whole (test_baseline_primitives_are_refused_by_name)
+    per_kind = {cls.kind: [0, 0] for cls in kinds}
     t0 = time.perf_counter()
     for i in range(10_000):
-        cls = ALL_PRIMITIVES[i % len(ALL_PRIMITIVES)]
+        cls = kinds[i % len(kinds)]
         prim = _primitive(rng, cls)
         r = rng.random()
         holding = frozenset() if r < 0.75 else frozenset({Arm.LEFT}) if r < 0.85 else frozenset(Arm)
@@ -504,3 +508,17 @@ def test_fuzz_plan_and_check(record_property):
     assert counts["accepted"] >= 400 and counts["refused_by_check"] >= 400
     for kind, (acc, ref) in per_kind.items():
         assert acc > 0 and ref > 0, kind  # every kind both passes and fails the check somewhere
+
+
+def test_every_primitive_outside_the_yumi_set_is_refused_by_its_kind_in_one_line():
+    others = [cls for cls in ALL_PRIMITIVES if cls not in motion.YUMI_PRIMITIVES]
+    assert {cls.kind for cls in others} == {"SideInsert", "HandleFling", "HeldInsert"}
+    made = {
+        "SideInsert": lambda: SideInsert(entry=px(0.1, 0.0), toward=px(0.0, 0.0)),
+        "HandleFling": lambda: HandleFling(left=px(-0.1, 0.0), right=px(0.1, 0.0)),
+        "HeldInsert": lambda: HeldInsert(target=px(0.0, 0.0)),
+    }
+    for cls in others:
+        with pytest.raises(PlanError) as e:
+            plan(made[cls.kind](), CAM, CELL)
+        assert str(e.value).startswith(f"{cls.kind}: no YuMi motion is defined") and "\n" not in str(e.value)

@@ -2,6 +2,9 @@
 
 import pytest
 
+from autobag_bt.primitives import HandleFling, HeldInsert, PinPull, SideInsert
+from autobag_bt.robot.backend import Outcome, OutcomeStatus
+from autobag_bt.robot.executor import ActionRecord
 from autobag_bt.tree.context import TrialFlags
 from autobag_bt.tree.loader import load_tree
 from autobag_bt.trial.judge import FailureMode, Judge, failure_mode
@@ -92,3 +95,21 @@ def test_a_trial_cut_short_has_its_measures_so_far_and_no_failure_mode():
     cut = judge.verdict(TrialFlags(), ended=False)
     assert cut.failure_mode is None and cut.to_dict()["failure_mode"] is None
     assert cut.open_bag and cut.placed == 2 and cut.contained == 1 and cut.success_n1 and cut.actions == 7
+
+
+@pytest.mark.parametrize(
+    ("primitive", "opened"),
+    [
+        (SideInsert(entry=(90.0, 60.0), toward=(80.0, 60.0)), True),
+        (HeldInsert(target=(80.0, 60.0)), True),
+        (HandleFling(left=(70.0, 60.0), right=(90.0, 60.0)), False),
+        (PinPull(pin=(90.0, 60.0), pull=(80.0, 60.0)), False),
+    ],
+    ids=lambda v: getattr(v, "kind", str(v)),
+)
+def test_the_baselines_insertions_count_as_proceeding_to_insertion(primitive, opened):
+    judge = Judge(TruthBackend(bag_states(), "sideways", placed=1, contained=0), objects=2)
+    record = ActionRecord(index=0, primitive=primitive, node="n", counted=True, started=0.0)
+    record.outcome = Outcome(OutcomeStatus.DONE)
+    judge.on_action(record)
+    assert judge.open_bag is opened and judge.placed == (1 if opened else 0)
