@@ -570,3 +570,116 @@ def first_reachable(
 
 
 # --- data collection policy ------------------------------------------------------------------
+
+
+# --- the baselines: Side Ins. ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SideOpening:
+    """A sideways opening seen from above (the "Side Ins." baseline, Supplement).
+
+    The rim's pixels are split at the median of their distance from the bag's centre
+    along the line from it through the rim's centroid into the part farther from it and
+    the part closer to it: a bag lying on its side shows its rim as a band across one end,
+    whose outer edge (the bottom layer's, on the table) lies beyond its inner one (the top
+    layer's). Measured along that line rather than as plain distance, so that the band's
+    two ends, far from the centre across it, are not taken for its outer edge.
+
+    Attributes:
+        far: Centre of the rim part farther from the bag centre.
+        near: Centre of the rim part closer to the bag centre.
+        centre: The bag centre (:func:`bag_centre`).
+    """
+
+    far: Pixel
+    near: Pixel
+    centre: Pixel
+
+    @property
+    def pin(self) -> Pixel:
+        """The paper's pin point: "the center of the rim farther from the bag center"."""
+        return self.far
+
+    @property
+    def pull(self) -> Pixel:
+        """The paper's pull point, midway between the near rim part's centre and the bag centre.
+
+        "the midpoint between the center of the rim closer to the bag center and the bag center"
+        """
+        return _pixel((self.near[0] + self.centre[0]) / 2, (self.near[1] + self.centre[1]) / 2)
+
+
+SIDE_MIN_OFFSET_PX = 2.0
+"""Least distance (px) of the rim's centroid from the bag centre for a sideways opening to
+have a direction. Not in the paper; 2 px (about 1.5 cm at 160 x 120): below that the rim
+surrounds the centre (a bag standing up) and no side faces out."""
+
+
+def _rim_pixels(seg: Segmentation) -> np.ndarray:
+    vs, us = np.nonzero(seg.rim)
+    if len(us) < 2:
+        raise NoGraspPointError("no rim in view: no sideways opening to act on")
+    return np.stack([us, vs], axis=1).astype(float)
+
+
+def side_opening(seg: Segmentation) -> SideOpening:
+    """The sideways opening's rim parts and the bag centre (Side Ins.'s Pin-Pull points).
+
+    Raises:
+        NoGraspPointError: If there is no rim or no bag in view.
+    """
+    rim = _rim_pixels(seg)
+    c = np.asarray(bag_centre(seg), dtype=float)
+    out = rim.mean(axis=0) - c
+    n = float(np.linalg.norm(out))
+    # Along the line out through the rim's centroid; plain distance where the rim surrounds the centre.
+    dist = (rim - c) @ (out / n) if n >= SIDE_MIN_OFFSET_PX else np.linalg.norm(rim - c, axis=1)
+    cut = float(np.median(dist))
+    far, near = rim[dist > cut], rim[dist <= cut]
+    if len(far) == 0:  # every rim pixel at one distance
+        far = near
+    return SideOpening(_pixel(*far.mean(axis=0)), _pixel(*near.mean(axis=0)), _pixel(*c))
+
+
+def side_insertion_target(seg: Segmentation, n: int, k: int) -> tuple[Pixel, Pixel]:
+    """Where object ``k`` of ``n`` enters a sideways opening, and the point its push heads for.
+
+    The direction in is from the rim's centroid toward the bag centre; the rim is cut
+    across it into ``n`` equal slabs, and object ``k`` enters at the centroid of the rim
+    pixels in slab ``k`` (at the rim's centroid shifted to the slab's middle where the
+    slab has none). Its push heads parallel to the direction in, so the objects go in
+    side by side.
+
+    Args:
+        seg: The frame's segmentation.
+        n: Objects sharing the opening (>= 1).
+        k: Which of them (0 <= k < n).
+
+    Returns:
+        ``(entry, toward)`` pixels.
+
+    Raises:
+        NoGraspPointError: If there is no rim or no bag in view, or the rim's centroid is
+            within :data:`SIDE_MIN_OFFSET_PX` of the bag centre (no side faces out).
+        ValueError: If ``k`` is not in ``[0, n)``.
+    """
+    if not 0 <= k < n:
+        raise ValueError(f"object {k} of {n}: need 0 <= k < n")
+    rim = _rim_pixels(seg)
+    c = np.asarray(bag_centre(seg), dtype=float)
+    r = rim.mean(axis=0)
+    inward = c - r
+    gap = float(np.linalg.norm(inward))
+    if gap < SIDE_MIN_OFFSET_PX:
+        raise NoGraspPointError(
+            f"the rim's centre is {gap:.1f} px from the bag's centre (< {SIDE_MIN_OFFSET_PX:g}): no side faces out"
+        )
+    u = inward / gap
+    across = np.array([-u[1], u[0]])
+    t = (rim - r) @ across
+    cuts = np.linspace(t.min(), t.max(), n + 1)
+    lo, hi = cuts[k], cuts[k + 1]
+    inside = (t >= lo) & (t <= hi)
+    entry = rim[inside].mean(axis=0) if inside.any() else r + across * (lo + hi) / 2
+    return _pixel(*entry), _pixel(*(entry + inward))

@@ -35,6 +35,8 @@ from autobag_bt.primitives import (
     Dilate,
     Flip,
     Fold,
+    HandleFling,
+    HeldInsert,
     InsertObjects,
     Lift,
     PinPull,
@@ -43,6 +45,7 @@ from autobag_bt.primitives import (
     Recenter,
     Rotate,
     Shake,
+    SideInsert,
 )
 from autobag_bt.tree.leaves.base import PrimitiveAction
 from autobag_bt.tree.nodes import NodeKind, ParamInfo, register_node
@@ -267,6 +270,11 @@ class DilateAction(PrimitiveAction):
 class PinPullAction(PrimitiveAction):
     """Pin-Pull: pin one handle (or bag end), grasp the other with ``pull_arm`` and lift to h.
 
+    ``aim: side_opening`` (the Side Ins. baseline) takes the Supplement's points instead
+    (:func:`~autobag_bt.perception.grasping.side_opening`): the pin at the centre of the rim
+    part farther from the bag centre, the pull midway between the centre of the closer
+    rim part and the bag centre, to pin the bottom layer and lift the top one.
+
     The paper's points (:func:`~autobag_bt.perception.grasping.pin_pull_points`): both handle
     centres, or the bag's two ends when fewer than two handles are in view. After the
     first Pin-Pull its gripper hides the handle it holds; when the backend reports that
@@ -289,6 +297,13 @@ class PinPullAction(PrimitiveAction):
         "pull_arm": ParamInfo(str, default_value="left", choices=("left", "right"), description="Arm that pulls."),
         "height": _height(P.pin_pull.height, "Pull height h."),
         "torque_limit": ParamInfo(float, default_value=P.pin_pull.torque_limit, minimum=0.0, maximum=5.0, unit="N m"),
+        "aim": ParamInfo(
+            str,
+            default_value="handles",
+            choices=("handles", "side_opening"),
+            description="Points: the handles (or bag ends) to lift by (AutoBag), or a sideways "
+            "opening's layers to part (Side Ins.: pin the far rim, pull between the near rim and the bag centre).",
+        ),
     }
 
     def satisfied(self) -> str | None:  # noqa: D102
@@ -297,14 +312,18 @@ class PinPullAction(PrimitiveAction):
 
     def make_primitive(self) -> Primitive:  # noqa: D102
         seg = self.ctx.segmentation()
-        pts = grasping.pin_pull_points(seg)
         arm = Arm(self.get_input("pull_arm"))
-        pull, pin = (pts.left_point, pts.right_point) if arm is Arm.LEFT else (pts.right_point, pts.left_point)
         holding = arm.other in self.ctx.holding()
-        if holding and pts.source != "handles":
-            free = grasping.visible_handles(seg)
-            if free:
-                pull = free[0].centre
+        if self.get_input("aim") == "side_opening":
+            side = grasping.side_opening(seg)
+            pull, pin = side.pull, side.pin
+        else:
+            pts = grasping.pin_pull_points(seg)
+            pull, pin = (pts.left_point, pts.right_point) if arm is Arm.LEFT else (pts.right_point, pts.left_point)
+            if holding and pts.source != "handles":
+                free = grasping.visible_handles(seg)
+                if free:
+                    pull = free[0].centre
         ws, camera, bag = self.ctx.backend.workspace, self.ctx.camera, seg.bag
 
         def in_reach(p: Pixel) -> bool:
@@ -421,3 +440,133 @@ class LiftAction(PrimitiveAction):
 
     def make_primitive(self) -> Primitive:  # noqa: D102
         return Lift(height=self.get_input("height"))
+
+
+class _OnePerAction(PrimitiveAction):
+    """An insertion that takes one object per action under a Repeat: object ``k`` is the ``k``-th done."""
+
+    def __init__(self, name: str = "", **kwargs: Any) -> None:
+        super().__init__(name=name, **kwargs)
+        self.inserted = 0
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the context; no object inserted yet."""
+        super().setup(**kwargs)
+        self.inserted = 0
+
+    def satisfied(self) -> str | None:
+        count = self.get_input("count")
+        return f"all {count} objects inserted" if self.inserted >= count else None
+
+    def update(self) -> Status:
+        """Poll the primitive; a done one moves on to the next object."""
+        status = super().update()
+        if status == Status.SUCCESS and self._done_already is None and self.handle is not None:
+            self.inserted += 1
+        return status
+
+
+def _count_port(doc: str) -> ParamInfo:
+    return ParamInfo(int, default_value=P.protocol.objects, minimum=1, maximum=4, description=doc)
+
+
+@register_node(NodeKind.ACTION, name="SideInsert")
+class SideInsertAction(_OnePerAction):
+    """Side insertion (Side Ins. baseline): push the next object in level through a sideways opening.
+
+    After ``PinPull`` with ``aim: side_opening``, whose gripper keeps the top layer up. The
+    entry point and direction come from the frame
+    (:func:`~autobag_bt.perception.grasping.side_insertion_target`): the rim cut across the
+    direction in (rim centroid to bag centre) into ``count`` slabs, object ``k`` through
+    slab ``k``. Sent whether or not the layers parted: the overhead camera cannot tell.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "count": _count_port("Objects sharing the opening."),
+        "height": _height(P.side_insert.height, "Height of the object's axis during the push."),
+        "standoff": ParamInfo(float, default_value=P.side_insert.standoff, minimum=0.0, maximum=0.3, unit="m"),
+        "depth": ParamInfo(float, default_value=P.side_insert.depth, minimum=0.01, maximum=0.4, unit="m"),
+        "push_resist": ParamInfo(float, default_value=P.side_insert.push_resist, minimum=0.1, maximum=50.0, unit="N"),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        entry, toward = grasping.side_insertion_target(self.ctx.segmentation(), self.get_input("count"), self.inserted)
+        return SideInsert(
+            entry=entry,
+            toward=toward,
+            first_object=self.inserted,
+            height=self.get_input("height"),
+            standoff=self.get_input("standoff"),
+            depth=self.get_input("depth"),
+            push_resist=self.get_input("push_resist"),
+        )
+
+
+@register_node(NodeKind.ACTION, name="HandleFling")
+class HandleFlingAction(PrimitiveAction):
+    """Handles baseline: grasp both handles, lift into midair, shake left-right, fling vertically; keep holding.
+
+    The grasp points are Pin-Pull's (:func:`~autobag_bt.perception.grasping.pin_pull_points`):
+    the two handle centres, or the bag's two ends when fewer than two handles are in view.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "shake_repetitions": ParamInfo(
+            int, default_value=P.handle_fling.shake_repetitions, minimum=0, maximum=20, description="Shakes."
+        ),
+        "fling_repetitions": ParamInfo(
+            int, default_value=P.handle_fling.fling_repetitions, minimum=0, maximum=20, description="Flings."
+        ),
+        "lift_height": _height(P.handle_fling.lift_height),
+        "shake_amplitude": ParamInfo(
+            float, default_value=P.handle_fling.shake_amplitude, minimum=0.0, maximum=0.3, unit="m"
+        ),
+        "shake_frequency": ParamInfo(
+            float, default_value=P.handle_fling.shake_frequency, minimum=0.05, maximum=3.0, unit="Hz"
+        ),
+        "fling_amplitude": ParamInfo(
+            float, default_value=P.handle_fling.fling_amplitude, minimum=0.0, maximum=0.3, unit="m"
+        ),
+        "fling_frequency": ParamInfo(
+            float, default_value=P.handle_fling.fling_frequency, minimum=0.05, maximum=3.0, unit="Hz"
+        ),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        pts = grasping.pin_pull_points(self.ctx.segmentation())
+        return HandleFling(
+            left=pts.left_point,
+            right=pts.right_point,
+            **{name: self.get_input(name) for name in self.INPUT_PORTS},
+        )
+
+
+@register_node(NodeKind.ACTION, name="HeldInsert")
+class HeldInsertAction(_OnePerAction):
+    """Handles baseline: ``release_arm`` lets go of its handle and drops the next object into the opening's centre.
+
+    The other gripper keeps holding the bag. The target is the centre of the estimated
+    opening (the rim hull's centroid) of the frame seen just before; one object per action
+    under a Repeat, each aimed from a fresh frame.
+    """
+
+    INPUT_PORTS: ClassVar[dict[str, ParamInfo]] = {
+        "count": _count_port("Objects to insert."),
+        "release_arm": ParamInfo(
+            str, default_value="right", choices=("right", "left"), description="Arm that lets go and inserts."
+        ),
+        "release_clearance": ParamInfo(
+            float, default_value=P.held_insert.release_clearance, minimum=0.0, maximum=0.3, unit="m"
+        ),
+        "carry_height": _height(P.held_insert.carry_height, "Carry height."),
+    }
+
+    def make_primitive(self) -> Primitive:  # noqa: D102
+        (target,) = grasping.insertion_targets(self.ctx.metrics(), 1)
+        return HeldInsert(
+            target=target,
+            release_arm=Arm(self.get_input("release_arm")),
+            first_object=self.inserted,
+            release_clearance=self.get_input("release_clearance"),
+            carry_height=self.get_input("carry_height"),
+        )
