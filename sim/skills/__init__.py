@@ -5,6 +5,8 @@
 * :mod:`sim.skills.stage1`: Shake, Compress, Flip (and Fold, for data collection).
 * :mod:`sim.skills.stage2`: Rotate, Dilate.
 * :mod:`sim.skills.insertion`: InsertObjects, PinPull, Lift.
+* :mod:`sim.skills.baselines`: the tier-2 baselines' SideInsert (Side Ins.), HandleFling
+  and HeldInsert (Handles).
 
 :func:`skill_for` gives the implementation of a primitive.
 """
@@ -18,6 +20,8 @@ from autobag_bt.primitives import (
     Dilate,
     Flip,
     Fold,
+    HandleFling,
+    HeldInsert,
     InsertObjects,
     Lift,
     PinPull,
@@ -25,8 +29,10 @@ from autobag_bt.primitives import (
     Recenter,
     Rotate,
     Shake,
+    SideInsert,
 )
 from sim.skills.base import SkillContext
+from sim.skills.baselines import handle_fling, held_insert, side_insert
 from sim.skills.insertion import insert_objects, lift, pin_pull
 from sim.skills.recenter import recenter
 from sim.skills.stage1 import compress, flip, fold, shake
@@ -46,6 +52,9 @@ SKILLS: dict[type[Primitive], Skill] = {
     PinPull: pin_pull,
     InsertObjects: insert_objects,
     Lift: lift,
+    SideInsert: side_insert,
+    HandleFling: handle_fling,
+    HeldInsert: held_insert,
 }
 """Primitive type -> physical implementation."""
 

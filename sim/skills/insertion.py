@@ -129,18 +129,21 @@ def pin_pull(ctx: SkillContext, p: PinPull) -> None:
     ctx.ctl.wait(0.3)
 
 
-class _ResistanceWatch:
-    """Stop condition for lowering object ``index``: the film's push on it over :data:`INSERT_RESIST`."""
+class ResistanceWatch:
+    """Stop condition for moving held object ``index`` into the film: its push on it over ``limit`` (N)."""
 
-    def __init__(self, scene: Scene, index: int, dt: float) -> None:
-        self.scene, self.index, self.dt = scene, index, dt
+    def __init__(self, scene: Scene, index: int, dt: float, limit: float = INSERT_RESIST) -> None:
+        self.scene, self.index, self.dt, self.limit = scene, index, dt, limit
         self.push = LowPass(RESIST_FILTER, 0.0)
         self.peak = 0.0
+        self.tripped = False
 
     def __call__(self) -> bool:
+        """Whether the film has pushed back over the limit (it stays tripped once it has)."""
         f = self.push.update(self.scene.object_film_force(self.index), self.dt)
         self.peak = max(self.peak, f)
-        return f > INSERT_RESIST
+        self.tripped = self.tripped or f > self.limit
+        return self.tripped
 
 
 def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
@@ -173,7 +176,7 @@ def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
         m = sc.model
         coarse, m.opt.timestep = m.opt.timestep, DROP_TIMESTEP * ctx.timestep_scale
         try:
-            resisted = _ResistanceWatch(ctx.scene, i, m.opt.timestep)
+            resisted = ResistanceWatch(ctx.scene, i, m.opt.timestep)
             ctx.go(arm, np.array([txy[0], txy[1], release_tcp]), speed=INSERT_SPEED, stop=resisted)
             ctx.data.setdefault("release_bottom_m", []).append(
                 round(float(g.pos[2]) - OBJECT_HEIGHT + OBJECT_GRASP_DEPTH, 3)
