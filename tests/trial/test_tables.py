@@ -175,3 +175,12 @@ def test_trials_without_a_state_are_in_no_denominator_and_every_count_says_so():
     assert rows["autobag"]["rate_n1"] == "0.5" and rows["autobag"]["errors"] == "3"  # 2 of the 4 started
     assert rows["AB-P"]["rate_n1"] == "" and rows["AB-P"]["started"] == "0"  # no trial started: no rate
     assert figure(records, ["autobag", "AB-P"]).shape[2] == 3
+
+
+def test_the_baseline_trees_stems_bring_the_papers_side_ins_and_handles_rows():
+    # trees/baselines/side_ins.yaml and handles.yaml: a sweep names a method by its tree's stem.
+    records = [_trial("side_ins", "train1", 2, 0, 0, 0, "C"), _trial("handles", "train1", 2, 0, 1, 0, "D")]
+    md = markdown(records, ["side_ins", "handles"])
+    assert "| | Side Ins. | paper | 1/6 | 0.3 ± 0.8 | 0.3 ± 0.8 | 1/6 | 1/6 | | |" in md
+    assert "| | Handles | paper | 2/6 | 0.2 ± 0.4 | 0.2 ± 0.4 | 1/6 | 0/6 | | |" in md
+    assert md.index("| 2 | side_ins | sim") < md.index("| | Side Ins. | paper") < md.index("| 2 | handles | sim")
