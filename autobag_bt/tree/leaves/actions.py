@@ -15,6 +15,10 @@ The leaves that act on the opening read the rim's convex hull by default. For th
 ablation (``trees/ablations/ab_p.yaml``), ``source: bag`` makes Rotate align the minor axis
 of the whole bag's hull and the insertions aim into the bag's hull, and ``start: bag_centre``
 makes Dilate start at the bag's centre instead of the opening's.
+
+The tier-2 baselines (``trees/baselines/``, ``docs/baselines.md``) add ``aim: side_opening``
+to Pin-Pull and three leaves of their own: SideInsert (Side Ins.), HandleFling and
+HeldInsert (Handles).
 """
 
 from __future__ import annotations
