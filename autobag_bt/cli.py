@@ -114,25 +114,22 @@ def _int_at_least(least: int) -> Callable[[str], int]:
 _non_negative_int, _positive_int = _int_at_least(0), _int_at_least(1)
 
 
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got '{text}'") from None
-    if not (value > 0 and math.isfinite(value)):  # NaN fails the comparison
-        raise argparse.ArgumentTypeError(f"{text} is out of range; valid: a finite number of seconds > 0")
-    return value
+def _positive_number(unit: str) -> Callable[[str], float]:
+    """An argparse type: a finite number of ``unit`` > 0, refused in words naming the range."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number of {unit} > 0, got '{text}'") from None
+        if not (value > 0 and math.isfinite(value)):  # NaN fails the comparison
+            raise argparse.ArgumentTypeError(f"{text} is out of range; valid: a finite number of {unit} > 0")
+        return value
+
+    return parse
 
 
-def _mebibytes(text: str) -> float:
-    """An argparse type: a size in MiB, a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of MiB > 0, got '{text}'") from None
-    if not (value > 0 and math.isfinite(value)):  # NaN fails the comparison
-        raise argparse.ArgumentTypeError(f"{text} is out of range; valid: a finite number of MiB > 0")
-    return value
+_seconds, _mebibytes = _positive_number("seconds"), _positive_number("MiB")
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
