@@ -78,8 +78,6 @@ class Physics:
         self.monitor = PhysicsMonitor(self.scene, MonitorLimits())
         self.arm_model = FloatingArms()
         film = CompressionYield(m, self.scene.flexes, spec.crease_recovery) if spec.compression_yield > 0 else None
-        self.film = film
-        """The post-buckling update run after every step, or ``None`` for the linear membrane."""
         self.ctl = Controller(
             self.scene,
             self.grippers,
@@ -92,6 +90,11 @@ class Physics:
         )
         self.timestep_scale = 1.0
         """Factor on every phase's step (the backend lowers it to run a faulted primitive again)."""
+
+    @property
+    def film(self) -> CompressionYield | None:
+        """The post-buckling update the controller runs after every step, or ``None`` for the linear membrane."""
+        return self.ctl.film
 
     # ---------------------------------------------------------------- state
 
