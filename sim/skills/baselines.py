@@ -23,7 +23,7 @@ from sim.physics.arms import OBJECT_GRASP_DEPTH, tool_frame
 from sim.physics.control import PlanningError, Pose
 from sim.physics.scene import OBJECT_HEIGHT
 from sim.skills.base import CARRY_SPEED, GRASP_Z, SkillContext
-from sim.skills.insertion import DROP_TIMESTEP, HANDLE_GRASP_DEPTH, INSERT_SPEED, ResistanceWatch
+from sim.skills.insertion import HANDLE_GRASP_DEPTH, INSERT_SPEED, ResistanceWatch, drop_step, let_go, pick_object
 
 OBJECT_REACH = OBJECT_HEIGHT - OBJECT_GRASP_DEPTH
 """How far (m) a held object reaches beyond the fingertips: 11 cm of the 13 cm bottle."""
@@ -37,8 +37,6 @@ FLING_SETTLE = 1.0
 """Pause (s) after HandleFling's last fling: the bag comes to hang still before the next frame."""
 RELEASE_SETTLE = 0.8
 """Pause (s) after HeldInsert's gripper lets go of its handle, before it fetches the object."""
-DROP_SETTLE = 0.8
-"""Pause (s) after an object is let go, as InsertObjects'."""
 
 
 def _ramp(t: float, duration: float, period: float) -> float:
@@ -55,16 +53,12 @@ def _object(ctx: SkillContext, index: int, kind: str) -> np.ndarray:
 
 
 def _pick(ctx: SkillContext, arm: str, index: int, kind: str) -> None:
-    """Grasp object ``index`` top down at its known pose with ``arm`` (as InsertObjects)."""
-    ob = _object(ctx, index, kind)
+    """Grasp object ``index`` top down at its known pose with ``arm`` (as InsertObjects), if it is free."""
+    _object(ctx, index, kind)
     g = ctx.grippers[arm]
     if g.grasp is not None or g.held_object is not None:
         raise PlanningError(f"{kind}: the {arm} gripper already holds something")
-    g.set_finger_contacts(False)
-    top = ob[2] + OBJECT_HEIGHT / 2
-    ctx.approach({arm: (np.array([ob[0], ob[1], top - OBJECT_GRASP_DEPTH]), tool_frame(0.0))})
-    g.hold_object(index)
-    ctx.ctl.must_hold.add(arm)
+    pick_object(ctx, arm, index)
 
 
 def _holder_layers(ctx: SkillContext, arm: str) -> int:
@@ -101,20 +95,14 @@ def side_insert(ctx: SkillContext, p: SideInsert) -> None:
     ctx.ctl.move({arm: (np.array([start[0], start[1], carry]), level)}, speed=CARRY_SPEED, angular_speed=LEVEL_SPEED)
     ctx.go(arm, start, rot=level, speed=CARRY_SPEED)
     end = np.array([*(entry[:2] + d[:2] * (p.depth - OBJECT_REACH)), p.height])
-    m = ctx.scene.model
-    coarse, m.opt.timestep = m.opt.timestep, DROP_TIMESTEP * ctx.timestep_scale
-    try:
-        watch = ResistanceWatch(ctx.scene, p.first_object, m.opt.timestep, p.push_resist)
+    with drop_step(ctx) as dt:
+        watch = ResistanceWatch(ctx.scene, p.first_object, dt, p.push_resist)
         ctx.go(arm, end, rot=level, speed=PUSH_SPEED, stop=watch)
         front = float((g.pos[:2] - entry[:2]) @ d[:2]) + OBJECT_REACH
         ctx.data["front_past_entry_m"] = round(front, 4)
         ctx.data["push_stopped_on"] = "resistance" if watch.tripped else "depth"
         ctx.data["peak_resistance_n"] = round(watch.peak, 2)
-        ctx.ctl.must_hold.discard(arm)
-        g.open()
-        ctx.ctl.wait(DROP_SETTLE)
-    finally:
-        m.opt.timestep = coarse
+        let_go(ctx, arm)
     back = g.pos - d * (OBJECT_REACH + WITHDRAW)
     ctx.go(arm, back, rot=level, speed=0.3)
     ctx.go(arm, back + np.array([0.0, 0.0, 0.15]), rot=level, speed=0.5)
@@ -190,19 +178,13 @@ def held_insert(ctx: SkillContext, p: HeldInsert) -> None:
     txy, rim_z = ctx.opening_xy(p.target)
     ctx.go(arm, np.array([txy[0], txy[1], p.carry_height]), speed=CARRY_SPEED)
     release_tcp = min(p.carry_height, rim_z + p.release_clearance + OBJECT_REACH)
-    m = ctx.scene.model
-    coarse, m.opt.timestep = m.opt.timestep, DROP_TIMESTEP * ctx.timestep_scale
-    try:
-        watch = ResistanceWatch(ctx.scene, p.first_object, m.opt.timestep)
+    with drop_step(ctx) as dt:
+        watch = ResistanceWatch(ctx.scene, p.first_object, dt)
         ctx.go(arm, np.array([txy[0], txy[1], release_tcp]), speed=INSERT_SPEED, stop=watch)
         ctx.data["rim_z_m"] = round(rim_z, 3)
         ctx.data["release_bottom_m"] = round(float(g.pos[2]) - OBJECT_REACH, 3)
         ctx.data["peak_resistance_n"] = round(watch.peak, 2)
-        ctx.ctl.must_hold.discard(arm)
-        g.open()
-        ctx.ctl.wait(DROP_SETTLE)
-    finally:
-        m.opt.timestep = coarse
+        let_go(ctx, arm)
     ctx.go(arm, np.array([txy[0], txy[1], p.carry_height]), speed=0.5)
     ctx.data["holder_layers"] = _holder_layers(ctx, holder)
     ctx.data["released"] = [p.first_object]

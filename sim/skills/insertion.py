@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -146,6 +148,47 @@ class ResistanceWatch:
         return self.tripped
 
 
+DROP_SETTLE = 0.8
+"""Pause (s) after an object is let go: it falls and the film settles."""
+
+
+def pick_object(ctx: SkillContext, arm: str, index: int) -> np.ndarray:
+    """Grasp object ``index`` top down at its known pose with ``arm``, which must hold it from now on.
+
+    Returns:
+        The object's position (m) before the grasp.
+    """
+    ob = ctx.scene.object_positions()[index]
+    g = ctx.grippers[arm]
+    g.set_finger_contacts(False)
+    top = ob[2] + OBJECT_HEIGHT / 2
+    ctx.approach({arm: (np.array([ob[0], ob[1], top - OBJECT_GRASP_DEPTH]), tool_frame(0.0))})
+    g.hold_object(index)
+    ctx.ctl.must_hold.add(arm)
+    return ob
+
+
+@contextlib.contextmanager
+def drop_step(ctx: SkillContext) -> Iterator[float]:
+    """The fine physics step while a held object meets the film, restored afterwards; yields the step (s).
+
+    The stiff object-film contacts need it: at 5 ms a dropped object passes through the film.
+    """
+    m = ctx.scene.model
+    coarse, m.opt.timestep = m.opt.timestep, DROP_TIMESTEP * ctx.timestep_scale
+    try:
+        yield m.opt.timestep
+    finally:
+        m.opt.timestep = coarse
+
+
+def let_go(ctx: SkillContext, arm: str) -> None:
+    """Open ``arm``'s jaws on the object it holds (it may now be lost) and let it settle."""
+    ctx.ctl.must_hold.discard(arm)
+    ctx.grippers[arm].open()
+    ctx.ctl.wait(DROP_SETTLE)
+
+
 def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
     """Grasp each object at its known pose and lower it into the opening at its target point.
 
@@ -157,36 +200,23 @@ def insert_objects(ctx: SkillContext, p: InsertObjects) -> None:
     placed = []
     for i, target in zip(p.objects, p.targets, strict=True):
         txy, _ = ctx.opening_xy(target)
-        ob = sc.object_positions()[i]
-        arm = ctx.arm_for(ob[:2])
+        arm = ctx.arm_for(sc.object_positions()[i][:2])
         g = ctx.grippers[arm]
-        g.set_finger_contacts(False)
-        top = ob[2] + OBJECT_HEIGHT / 2
-        grasp = np.array([ob[0], ob[1], top - OBJECT_GRASP_DEPTH])
-        ctx.approach({arm: (grasp, tool_frame(0.0))})
-        g.hold_object(i)
-        ctx.ctl.must_hold.add(arm)
+        ob = pick_object(ctx, arm, i)
         bag_top = float(sc.positions[:, 2].max())
         carry = min(0.7, max(0.3, bag_top + OBJECT_HEIGHT + 0.05))
         ctx.go(arm, np.array([ob[0], ob[1], carry]), speed=CARRY_SPEED)
         ctx.go(arm, np.array([txy[0], txy[1], carry]), speed=CARRY_SPEED)
         release_tcp = p.release_height + OBJECT_HEIGHT - OBJECT_GRASP_DEPTH
-        # Into the opening and the drop: a fine step while the object meets the film (the
-        # stiff object-film contacts need it; 5 ms lets a dropped object through).
-        m = sc.model
-        coarse, m.opt.timestep = m.opt.timestep, DROP_TIMESTEP * ctx.timestep_scale
-        try:
-            resisted = ResistanceWatch(ctx.scene, i, m.opt.timestep)
+        # Into the opening and the drop at the fine step.
+        with drop_step(ctx) as dt:
+            resisted = ResistanceWatch(ctx.scene, i, dt)
             ctx.go(arm, np.array([txy[0], txy[1], release_tcp]), speed=INSERT_SPEED, stop=resisted)
             ctx.data.setdefault("release_bottom_m", []).append(
                 round(float(g.pos[2]) - OBJECT_HEIGHT + OBJECT_GRASP_DEPTH, 3)
             )
             ctx.data.setdefault("peak_resistance_n", []).append(round(resisted.peak, 2))
-            ctx.ctl.must_hold.discard(arm)
-            g.open()
-            ctx.ctl.wait(0.8)
-        finally:
-            m.opt.timestep = coarse
+            let_go(ctx, arm)
         ctx.go(arm, np.array([txy[0], txy[1], carry]), speed=0.5)
         placed.append(i)
     ctx.data["released"] = placed
