@@ -370,6 +370,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         batch_size=args.batch_size,
         lr=args.lr,
         augment=args.augment,
+        loss=args.loss,
         threads=args.threads,
         resume=args.resume,
     )
@@ -865,6 +866,12 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         action=argparse.BooleanOptionalAction,
         default=None,
         help="random flips and brightness/contrast jitter of training frames (default: on)",
+    )
+    t.add_argument(
+        "--loss",
+        choices=("dice", "dice+ce"),
+        default=None,
+        help="training loss: dice (the paper's soft Dice, default) or dice+ce (plus pixel cross-entropy)",
     )
     t.add_argument("--threads", type=_non_negative_int, default=0, help="torch CPU threads; 0: every core (default)")
     t.add_argument(

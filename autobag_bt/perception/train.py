@@ -49,6 +49,8 @@ from autobag_bt.perception.figures import learning_curve, prediction_grid
 from autobag_bt.perception.learned import CARD, WEIGHTS
 from autobag_bt.perception.segmentation import SegClass
 from autobag_bt.perception.unet import (
+    LOSS_NAMES,
+    LOSSES,
     Architecture,
     UNet,
     pad_to_multiple,
@@ -56,7 +58,6 @@ from autobag_bt.perception.unet import (
     predict,
     save_weights,
     sha256,
-    soft_dice_loss,
 )
 
 CHECKPOINT = "checkpoint.pt"
@@ -66,7 +67,7 @@ CHECKPOINT_FORMAT = 1
 OUTPUTS = (CHECKPOINT, WEIGHTS, CARD, CURVE, PREDICTIONS)
 """The files a training run writes in its model directory."""
 """The bag no model trains on: the unseen bag of the perception and trial benchmarks."""
-_SETTINGS = ("seed", "width", "depth", "batch_size", "lr", "weight_decay", "val_fraction", "augment")
+_SETTINGS = ("seed", "width", "depth", "batch_size", "lr", "weight_decay", "val_fraction", "augment", "loss")
 """Settings a resumed run takes from its checkpoint (giving another value is refused)."""
 
 
@@ -90,6 +91,8 @@ class TrainConfig:
         weight_decay: Adam's weight decay.
         val_fraction: Share of bag states held out for validation.
         augment: Random flips and brightness/contrast jitter of the training frames.
+        loss: Training loss, a key of :data:`~autobag_bt.perception.unet.LOSSES`
+            (``dice``, the paper's, or ``dice+ce``).
         threads: Torch CPU threads; 0: every core.
         resume: Continue from ``out/checkpoint.pt``.
     """
@@ -105,6 +108,7 @@ class TrainConfig:
     weight_decay: float | None = None
     val_fraction: float | None = None
     augment: bool | None = None
+    loss: str | None = None
     threads: int = 0
     resume: bool = False
 
@@ -120,6 +124,7 @@ def _defaults() -> dict[str, Any]:
         "weight_decay": p.weight_decay,
         "val_fraction": p.val_fraction,
         "augment": True,
+        "loss": "dice",
     }
 
 
@@ -189,7 +194,7 @@ def check(cfg: TrainConfig) -> Plan:
         if not (out / CHECKPOINT).is_file():
             raise TrainingError(f"--resume: {out} has no {CHECKPOINT} to continue from")
         checkpoint = _load_checkpoint(out / CHECKPOINT)
-        saved = checkpoint["settings"]
+        saved = {**_defaults(), **checkpoint["settings"]}
         clash = [f"--{k.replace('_', '-')} {v!r} (checkpoint: {saved[k]!r})" for k, v in given.items() if saved[k] != v]
         if clash:
             raise TrainingError(f"--resume: the checkpoint was trained with other settings: {', '.join(clash)}")
@@ -210,6 +215,8 @@ def check(cfg: TrainConfig) -> Plan:
         raise TrainingError(f"--lr {settings['lr']!r} is out of range; valid: a number > 0")
     if not 0 < settings["val_fraction"] < 1:
         raise TrainingError(f"val_fraction {settings['val_fraction']!r} is out of range; valid: 0 < f < 1")
+    if settings["loss"] not in LOSSES:
+        raise TrainingError(f"--loss {settings['loss']!r} is not a loss; valid: {', '.join(LOSSES)}")
     if cfg.threads < 0:
         raise TrainingError(f"--threads {cfg.threads} is out of range; valid: an integer >= 0 (0: every core)")
     train, val = split(data.entries, settings["val_fraction"])
@@ -276,7 +283,9 @@ def padded_logits(net: UNet, x: torch.Tensor) -> torch.Tensor:
     return net(xp)[..., :h, :w]
 
 
-def _validate(net: UNet, rgb: np.ndarray, labels: np.ndarray, batch: int) -> tuple[float, IouReport]:
+def _validate(
+    net: UNet, rgb: np.ndarray, labels: np.ndarray, batch: int, loss_fn: Callable[..., torch.Tensor]
+) -> tuple[float, IouReport]:
     net.eval()
     cm = np.zeros((len(SegClass),) * 2, np.int64)
     losses = []
@@ -284,7 +293,7 @@ def _validate(net: UNet, rgb: np.ndarray, labels: np.ndarray, batch: int) -> tup
         for i in range(0, len(rgb), batch):
             x, y = to_batch(rgb, labels, range(i, min(i + batch, len(rgb))))
             logits = padded_logits(net, x)
-            losses.append(float(soft_dice_loss(logits, y)) * len(x))
+            losses.append(float(loss_fn(logits, y)) * len(x))
             cm += confusion(logits.argmax(dim=1).numpy(), y.numpy())
     return sum(losses) / len(rgb), IouReport.from_confusion(cm, len(rgb))
 
@@ -328,7 +337,7 @@ def _card(plan: Plan, arch: Architecture, net_params: int, state: dict[str, Any]
             "epochs_planned": plan.epochs,
             **plan.settings,
             "optimizer": "Adam",
-            "loss": "soft Dice (multiclass, softmax of logits)",
+            "loss_name": LOSS_NAMES[plan.settings["loss"]],
             "threads": threads,
             "train_seconds": round(state["train_seconds"], 1),
         },
@@ -383,7 +392,7 @@ def train(
             f"{len(plan.train)} frames, validating on {len(plan.val)}; {threads} threads",
             file=progress,
         )
-    bs = s["batch_size"]
+    bs, loss_fn = s["batch_size"], LOSSES[s["loss"]]
     for epoch in range(state["epoch"] + 1, plan.epochs + 1):
         t0 = time.perf_counter()
         net.train()
@@ -395,7 +404,7 @@ def train(
             x, y = to_batch(train_rgb, train_labels, idx)
             if s["augment"]:
                 x, y = _augment(x, y, g)
-            loss = soft_dice_loss(padded_logits(net, x), y)
+            loss = loss_fn(padded_logits(net, x), y)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -403,7 +412,7 @@ def train(
             total += value * len(idx)
             bar.set_postfix(loss=f"{value:.3f}")
         bar.close()
-        val_loss, report = _validate(net, val_rgb, val_labels, bs)
+        val_loss, report = _validate(net, val_rgb, val_labels, bs, loss_fn)
         seconds = time.perf_counter() - t0
         state["train_seconds"] += seconds
         state["epoch"] = epoch

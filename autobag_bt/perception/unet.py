@@ -151,6 +151,26 @@ def soft_dice_loss(logits: torch.Tensor, target: torch.Tensor, eps: float = 1e-7
     return ((1.0 - dice) * present).mean()
 
 
+def dice_ce_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Soft Dice plus mean pixel cross-entropy, the sum nnU-Net trains with.
+
+    Dice weighs every class alike however few its pixels; cross-entropy gives each pixel
+    its own gradient from the first step, which a thin class (the rim, one to three
+    pixels wide at 160 x 120) gets little of from Dice alone while its soft overlap is
+    near zero.
+
+    Args:
+        logits: ``(B, C, H, W)``.
+        target: ``(B, H, W)`` class indices.
+    """
+    return soft_dice_loss(logits, target) + nnf.cross_entropy(logits, target.long())
+
+
+LOSSES = {"dice": soft_dice_loss, "dice+ce": dice_ce_loss}
+"""Training losses by name (``autobag-bt train --loss``); ``dice`` is the paper's."""
+LOSS_NAMES = {"dice": "soft Dice (multiclass, softmax of logits)", "dice+ce": "soft Dice + pixel cross-entropy"}
+
+
 def to_input(rgb: np.ndarray, arch: Architecture) -> torch.Tensor:
     """``(N, H, W, 3)`` or ``(H, W, 3)`` uint8 frames to normalised ``(N, 3, H, W)`` float tensors."""
     x = torch.from_numpy(np.ascontiguousarray(rgb))

@@ -133,6 +133,35 @@ def test_a_killed_training_resumes_with_whole_files(data, tmp_path):
     load_weights(out / "model.pt")
 
 
+def test_the_loss_is_a_setting_recorded_in_the_card_and_kept_on_resume(data, tmp_path):
+    cfg = dict(data=data, epochs=1, width=4, depth=2, threads=1)
+    dice = train(TrainConfig(out=tmp_path / "dice", **cfg), progress=None)
+    both = train(TrainConfig(out=tmp_path / "both", loss="dice+ce", **cfg), progress=None)
+    assert dice["training"]["loss"] == "dice" and both["training"]["loss"] == "dice+ce"
+    assert "cross-entropy" in both["training"]["loss_name"] and "cross" not in dice["training"]["loss_name"]
+    # the same seed and data: only the loss differs, so the first epoch's training loss does
+    assert both["history"][0]["train_loss"] > dice["history"][0]["train_loss"]
+    with pytest.raises(TrainingError, match=r"--loss 'dice' \(checkpoint: 'dice\+ce'\)"):
+        check(TrainConfig(out=tmp_path / "both", resume=True, loss="dice", **{**cfg, "epochs": 2}))
+    resumed = train(TrainConfig(out=tmp_path / "both", resume=True, **{**cfg, "epochs": 2}), progress=None)
+    assert resumed["training"]["loss"] == "dice+ce"
+
+
+def test_a_checkpoint_without_a_loss_setting_resumes_with_the_papers(data, tmp_path):
+    cfg = dict(data=data, epochs=1, width=4, depth=2, threads=1)
+    train(TrainConfig(out=tmp_path / "m", **cfg), progress=None)
+    ck = torch.load(tmp_path / "m" / "checkpoint.pt", weights_only=True)
+    del ck["settings"]["loss"]  # a checkpoint written before the setting existed
+    torch.save(ck, tmp_path / "m" / "checkpoint.pt")
+    card = train(TrainConfig(out=tmp_path / "m", resume=True, **{**cfg, "epochs": 2}), progress=None)
+    assert card["training"]["loss"] == "dice" and len(card["history"]) == 2
+
+
+def test_an_unknown_loss_is_refused_in_words(data, tmp_path):
+    with pytest.raises(TrainingError, match=r"--loss 'focal' is not a loss; valid: dice, dice\+ce"):
+        check(TrainConfig(data=data, out=tmp_path / "m", loss="focal"))
+
+
 def test_a_few_epochs_beat_chance(data, tmp_path):
     cfg = TrainConfig(data=data, out=tmp_path / "m", epochs=10, lr=3e-3, width=8, depth=3, threads=1)
     card = train(cfg, progress=None)
@@ -148,6 +177,10 @@ def test_a_few_epochs_beat_chance(data, tmp_path):
         (["train", "{data}", "--out", "{tmp}/m", "--resume"], "has no checkpoint.pt to continue from"),
         (["train", "{data}", "--out", "{trained}"], "holds a training run; pass --resume"),
         (["train", "{data}", "--out", "{trained}", "--resume", "--width", "8"], "--width 8 (checkpoint: 4)"),
+        (
+            ["train", "{data}", "--out", "{trained}", "--resume", "--loss", "dice+ce"],
+            "--loss 'dice+ce' (checkpoint: 'dice')",
+        ),
         (["eval-perception", "{tmp}/nomodel", "{data}"], "nomodel: no model there"),
         (["eval-perception", "{trained}", "{tmp}/nothing"], "not a dataset"),
         (["eval-perception", "{trained}", "{data}", "--json", "{tmp}/no/such/x.json"], "does not exist"),

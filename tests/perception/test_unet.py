@@ -6,8 +6,10 @@ import torch
 
 from autobag_bt.perception.segmentation import SegClass
 from autobag_bt.perception.unet import (
+    LOSSES,
     Architecture,
     UNet,
+    dice_ce_loss,
     load_weights,
     parameter_count,
     predict,
@@ -89,6 +91,16 @@ def test_dice_loss_falls_under_a_few_optimisation_steps_on_a_toy():
         opt.step()
         losses.append(loss.item())
     assert losses[-1] < 0.5 * losses[0]
+
+
+def test_dice_ce_loss_adds_the_pixel_cross_entropy_to_the_dice():
+    g = torch.Generator().manual_seed(1)
+    target = torch.randint(0, len(SegClass), (2, 8, 8), generator=g)
+    logits = torch.randn(2, len(SegClass), 8, 8, generator=g)
+    ce = torch.nn.functional.cross_entropy(logits, target)
+    assert dice_ce_loss(logits, target).item() == pytest.approx((soft_dice_loss(logits, target) + ce).item())
+    assert dice_ce_loss(_onehot_logits(target), target).item() == pytest.approx(0.0, abs=1e-5)
+    assert set(LOSSES) == {"dice", "dice+ce"} and LOSSES["dice"] is soft_dice_loss
 
 
 def test_weights_round_trip_with_their_architecture(tmp_path):
