@@ -28,7 +28,20 @@ from sim.physics.scene import TABLE_SIZE, TIMESTEP, build_scene
 SELF_COLLISION_POLICIES = ("auto", "always", "never")
 """``always``: the film collides with itself in every phase; ``auto``: only in
 :data:`SELF_COLLISION_PHASES`; ``never``."""
-SELF_COLLISION_PHASES = frozenset({"Compress", "Flip", "Dilate", "PinPull", "InsertObjects", "Lift", "settle"})
+SELF_COLLISION_PHASES = frozenset(
+    {
+        "Compress",
+        "Flip",
+        "Dilate",
+        "PinPull",
+        "InsertObjects",
+        "SideInsert",
+        "HandleFling",
+        "HeldInsert",
+        "Lift",
+        "settle",
+    }
+)
 """Primitives (and settling) during which, under the ``auto`` policy, the film collides
 with itself: whenever the opening or the layers' order matters."""
 CONTACT_TIMESTEP = 5e-3
