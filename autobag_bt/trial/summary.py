@@ -16,6 +16,7 @@ from typing import Any
 from autobag_bt.trial.judge import FailureMode
 from autobag_bt.trial.result import RunStatus
 from autobag_bt.trial.runlog import jsonable, write_atomic
+from autobag_bt.trial.tables import no_state
 
 MODES = tuple(m.value for m in FailureMode)
 ENDED = frozenset(s.value for s in RunStatus if s.ended)
@@ -107,6 +108,7 @@ class Summary:
         rows = []
         for (method, bag, tier), ts in self.by_cell().items():
             n = len(ts)
+            without_state = sum(no_state(t) for t in ts)
             # only trials that ran to their end are judged; interrupted, timed-out and crashed ones are errors
             judged = [t for t in ts if "open_bag" in t and t.get("status") in ENDED]
             modes = Counter(t.get("failure_mode") for t in judged if t.get("failure_mode"))
@@ -118,6 +120,8 @@ class Summary:
                     "bag": bag,
                     "tier": tier,
                     "trials": n,
+                    "no_state": without_state,
+                    "started": n - without_state,
                     "open_bag": sum(bool(t.get("open_bag")) for t in judged),
                     "placed": _mean_std([t["placed"] for t in judged]),
                     "contained": _mean_std([t["contained"] for t in judged]),
@@ -151,21 +155,24 @@ class Summary:
         )
         lines = [head]
         for r in self.rows():
-            n = r["trials"]
+            n, k = r["started"], r["no_state"]
+            more = f" (+{k} no state)" if k else ""
             modes = "/".join(str(r["failure_modes"][m]) for m in MODES)
             if r["other_failures"]:
                 modes += f" (+{r['other_failures']} in no mode)"
             lines.append(
                 (f"| {r['method']} | {r['bag']} " if several else "")
-                + f"| {r['tier']} | {n} | {r['open_bag']}/{n} | {r['placed']} | {r['contained']} | "
-                f"{r['success_n1']}/{n} | {r['success_n2']}/{n} | {modes} | {r['errors']} | "
+                + f"| {r['tier']} | {r['trials']} | {r['open_bag']}/{n}{more} | {r['placed']} | {r['contained']} | "
+                f"{r['success_n1']}/{n}{more} | {r['success_n2']}/{n}{more} | {modes} | {r['errors']} | "
                 f"{r['actions']} | {r['wall_s']} |"
             )
         if self.errors:
             lines += [
                 "",
-                "Open Bag, n>=1 and n=2 count over all trials (an error, a trial that did not run to its end, "
-                "counts as no success); #Placed, #Contained, actions and the modes are over the judged trials only.",
+                "Open Bag, n>=1 and n=2 count over the trials that started (an error after the start, a trial "
+                "that did not run to its end, counts as no success; `+k no state`: k more trials whose reset found "
+                "no initial state, counted in errors); #Placed, #Contained, actions and the modes are over the "
+                "judged trials only.",
             ]
         prims = self.primitive_rows()
         if prims:

@@ -19,8 +19,8 @@ its seed, ``result.json``'s ``error`` with a message starting
 every count says how many such trials the cell has: ``3/8 (+2 no state)`` is 3 of the 8
 trials that started, and 2 more without a state. #Placed, #Contained and the modes are
 over the judged trials; the errors are every trial not judged, those without a state
-included (``3 (2 no state)``). Unlike ``summary.md`` (population std, counts over all
-trials), the std here is the sample standard deviation (n - 1), as the paper's own rows are.
+included (``3 (2 no state)``). ``summary.md`` counts the same way; unlike it (population
+std), the std here is the sample standard deviation (n - 1), as the paper's own rows are.
 
 :func:`load_records` reads a sweep directory back, in the layout
 ``<method>/<bag>/tier<T>/seed<NNN>/`` or the earlier ``tier<T>/seed<NNN>/``.

@@ -10,6 +10,7 @@ import pytest
 
 from autobag_bt.robot import registry as backend_registry
 from autobag_bt.trial.compose import TrialConfig
+from autobag_bt.trial.result import RESET_FAILED
 from autobag_bt.trial.sweep import Summary, evaluate, primitive_outcomes
 from tests.doubles import BackendEntryPoint, ScriptedBackend, bag_states
 
@@ -68,13 +69,30 @@ def test_summary_counts_failures_in_no_mode_and_says_what_its_rates_count():
     s.trials = [
         {**judged, "seed": 0, "failure_mode": None},  # stopped on its own, budget left
         {**judged, "seed": 1, "failure_mode": "A", "actions": 15},
-        {"tier": 2, "seed": 2, "wall_s": 1.0, "status": "error", "message": "reset failed", "primitives": {}},
+        {"tier": 2, "seed": 2, "wall_s": 1.0, "status": "error", "message": "crashed", "primitives": {}},
     ]
     (row,) = s.rows()
     assert row["failure_modes"]["A"] == 1 and row["other_failures"] == 1 and row["errors"] == 1
+    assert row["started"] == 3 and row["no_state"] == 0
     md = s.markdown()
-    assert "| 1/0/0/0/0 (+1 in no mode) | 1 |" in md
-    assert "count over all trials" in md and "over the judged trials only" in md
+    assert "| 2 | 3 | 0/3 |" in md and "| 1/0/0/0/0 (+1 in no mode) | 1 |" in md
+    assert "count over the trials that started" in md and "over the judged trials only" in md
+
+
+def test_summary_counts_over_started_trials_and_names_those_without_a_state():
+    s = Summary(expected=3)
+    won = {"tier": 1, "wall_s": 1.0, "status": "success", "open_bag": True, "placed": 1, "contained": 1}
+    won |= {"success_n1": True, "success_n2": False, "actions": 6, "failure_mode": None, "primitives": {}}
+    no_state = {"tier": 1, "wall_s": 0.1, "status": "error", "primitives": {}}
+    s.trials = [
+        {**won, "seed": 0},
+        {**no_state, "seed": 1, "message": f"{RESET_FAILED}: no tier-1 state for seed 1"},
+        {**no_state, "seed": 2, "message": f"{RESET_FAILED}: no tier-1 state for seed 2"},
+    ]
+    (row,) = s.rows()
+    assert (row["trials"], row["started"], row["no_state"], row["errors"]) == (3, 1, 2, 2)
+    md = s.markdown()
+    assert "| 1 | 3 | 1/1 (+2 no state) |" in md and "| 1/1 (+2 no state) | 0/1 (+2 no state) |" in md
 
 
 def die_on_seed_1(cfg):
