@@ -100,7 +100,7 @@ def _caption(rgb: np.ndarray, text: str, shape: tuple[int, ...] | None = None) -
 def _ready(m: BagMetrics) -> bool:
     """The tree's check before each Dilate: is the opening ready for insertion (A2, E2)?"""
     t = PAPER.thresholds
-    return bool(m.valid and m.hull_area_ratio >= t.A2 and m.elongation <= t.E2)
+    return m.opening(t.A2, t.E2)
 
 
 _PALETTE = np.array([[60, 60, 60], [200, 150, 120], [60, 60, 230], [80, 200, 80]], np.uint8)

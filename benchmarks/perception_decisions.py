@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 from autobag_bt.params import PAPER  # noqa: E402
 from autobag_bt.perception.dataset import Dataset, split  # noqa: E402
 from autobag_bt.perception.learned import read_card, weights_path  # noqa: E402
-from autobag_bt.perception.metrics import BagMetrics, compute_metrics  # noqa: E402
+from autobag_bt.perception.metrics import compute_metrics  # noqa: E402
 from autobag_bt.perception.segmentation import SegClass, Segmentation  # noqa: E402
 from autobag_bt.perception.unet import UNet, load_weights, pad_to_multiple, predict, to_input  # noqa: E402
 from sim.backend import MujocoBackend  # noqa: E402
@@ -47,11 +47,6 @@ QUESTIONS = {
     "upward opening (A_CH >= A1, E_CH <= E1)": (T.A1, T.E1),
     "opening ready (A_CH >= A2, E_CH <= E2)": (T.A2, T.E2),
 }
-
-
-def holds(m: BagMetrics, a_min: float, e_max: float) -> bool:
-    """The condition leaves' rule (``_OpeningCheck.judge``)."""
-    return bool(m.valid and m.hull_area_ratio >= a_min and m.elongation <= e_max)
 
 
 def predict_biased(net: UNet, rgb: np.ndarray, rim_bias: float) -> np.ndarray:
@@ -99,8 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     out: dict = {"model": str(weights), "data": str(args.data), "split": which, "rim_bias": args.rim_bias}
     out |= {"frames": len(rows), "questions": {}}
     for name, (a_min, e_max) in QUESTIONS.items():
-        t = np.array([holds(r["truth"], a_min, e_max) for r in rows])
-        p = np.array([holds(r["model"], a_min, e_max) for r in rows])
+        t = np.array([r["truth"].opening(a_min, e_max) for r in rows])
+        p = np.array([r["model"].opening(a_min, e_max) for r in rows])
         res = {
             "truth_yes": int(t.sum()),
             "agree": float((t == p).mean()),

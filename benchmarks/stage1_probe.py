@@ -78,7 +78,7 @@ def _state(b: MujocoBackend) -> dict[str, Any]:
         "S": round(float(m.area_ratio), 3),
         "A_CH": round(float(m.hull_area_ratio), 3) if m.valid else None,
         "E_CH": round(float(m.elongation), 2) if m.valid else None,
-        "upward": bool(m.valid and m.hull_area_ratio >= t.A1 and m.elongation <= t.E1),
+        "upward": m.opening(t.A1, t.E1),
         "rgb": ob.rgb,
     }
 

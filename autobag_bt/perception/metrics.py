@@ -138,6 +138,14 @@ class BagMetrics:
         if bad:
             raise ValueError(f"BagMetrics would carry NaN in {', '.join(bad)}; this is a bug in compute_metrics")
 
+    def opening(self, min_hull_area: float, max_elongation: float) -> bool:
+        """Whether the frame shows an opening this large and round.
+
+        Valid, A_CH >= ``min_hull_area`` and E_CH <= ``max_elongation``: the rule of the
+        tree's opening conditions (upward opening: A1, E1; ready: A2, E2).
+        """
+        return bool(self.valid and self.hull_area_ratio >= min_hull_area and self.elongation <= max_elongation)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-friendly form for run logs (``inf`` stays a float: ``json`` writes ``Infinity``)."""
         out: dict[str, Any] = {}

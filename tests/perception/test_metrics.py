@@ -131,6 +131,14 @@ def test_upward_and_sideways_openings_against_paper_thresholds():
     assert slit.elongation > t.E1
 
 
+def test_opening_is_the_conditions_rule_at_its_bounds():
+    m = metrics(S.open_bag(rim_axes=(30, 24)))
+    a, e = m.hull_area_ratio, m.elongation
+    assert m.valid and m.opening(a, e)  # both bounds inclusive
+    assert not m.opening(a + 1e-6, e) and not m.opening(a, e - 1e-6)
+    assert not metrics(S.flat_bag()).opening(0.0, math.inf)  # no rim: not valid, whatever the bounds
+
+
 # --- degenerate input --------------------------------------------------------------------
 
 

@@ -93,7 +93,7 @@ class _OpeningCheck(_FrameCondition):
             assert self.ctx.calibration is not None
             m = compute_metrics(self.ctx.segmentation(), self.ctx.calibration, self.ctx.params.plausibility, source)
         a_min, e_max = self.get_input("min_hull_area"), self.get_input("max_elongation")
-        holds = m.valid and m.hull_area_ratio >= a_min and m.elongation <= e_max
+        holds = m.opening(a_min, e_max)
         why = f"A_CH={m.hull_area_ratio:.3f} (>= {a_min}), E_CH={m.elongation:.2f} (<= {e_max})"
         if source != "rim":
             why = f"{why} of the {source} hull"
