@@ -28,7 +28,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -38,7 +37,7 @@ from autobag_bt.perception.dataset import Dataset, split  # noqa: E402
 from autobag_bt.perception.learned import read_card, weights_path  # noqa: E402
 from autobag_bt.perception.metrics import compute_metrics  # noqa: E402
 from autobag_bt.perception.segmentation import SegClass, Segmentation  # noqa: E402
-from autobag_bt.perception.unet import UNet, load_weights, pad_to_multiple, predict, to_input  # noqa: E402
+from autobag_bt.perception.unet import load_weights, predict  # noqa: E402
 from sim.backend import MujocoBackend  # noqa: E402
 from sim.config import MujocoConfig  # noqa: E402
 
@@ -47,17 +46,6 @@ QUESTIONS = {
     "upward opening (A_CH >= A1, E_CH <= E1)": (T.A1, T.E1),
     "opening ready (A_CH >= A2, E_CH <= E2)": (T.A2, T.E2),
 }
-
-
-def predict_biased(net: UNet, rgb: np.ndarray, rim_bias: float) -> np.ndarray:
-    """:func:`~autobag_bt.perception.unet.predict` with ``rim_bias`` added to the rim logit (input-size frames)."""
-    if not rim_bias:
-        return predict(net, rgb)
-    x, (h, w) = pad_to_multiple(to_input(rgb, net.arch), 2**net.arch.depth)
-    with torch.inference_mode():
-        logits = net(x)[0, :, :h, :w]
-        logits[int(SegClass.RIM)] += rim_bias
-        return logits.argmax(dim=0).to(torch.uint8).numpy()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     entries = data.entries
     if which == "val":
         entries = split(entries, card.get("training", {}).get("val_fraction", 0.2))[1]
+    bias = {int(SegClass.RIM): args.rim_bias} if args.rim_bias else None
     calibrations = {}
     rows: list[dict] = []
     for e in entries:
@@ -87,10 +76,10 @@ def main(argv: list[str] | None = None) -> int:
         truth = s.truth if s.truth is not None else s.labels
         cal = calibrations[e.bag]
         mt = compute_metrics(Segmentation(truth, 0), cal)
-        mp = compute_metrics(Segmentation(predict_biased(net, s.rgb, args.rim_bias), 0), cal)
+        mp = compute_metrics(Segmentation(predict(net, s.rgb, bias), 0), cal)
         rows.append({"truth": mt, "model": mp})
-    bias = f", rim logit {args.rim_bias:+g}" if args.rim_bias else ""
-    print(f"{weights} on {args.data} ({which}{bias}): {len(rows)} frames, bags {sorted(calibrations)}")
+    shift = f", rim logit {args.rim_bias:+g}" if args.rim_bias else ""
+    print(f"{weights} on {args.data} ({which}{shift}): {len(rows)} frames, bags {sorted(calibrations)}")
     out: dict = {"model": str(weights), "data": str(args.data), "split": which, "rim_bias": args.rim_bias}
     out |= {"frames": len(rows), "questions": {}}
     for name, (a_min, e_max) in QUESTIONS.items():

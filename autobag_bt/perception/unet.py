@@ -191,12 +191,14 @@ def pad_to_multiple(x: torch.Tensor, multiple: int) -> tuple[torch.Tensor, tuple
     return x, (h, w)
 
 
-def predict(net: UNet, rgb: np.ndarray) -> np.ndarray:
+def predict(net: UNet, rgb: np.ndarray, logit_bias: dict[int, float] | None = None) -> np.ndarray:
     """The ``(H, W)`` uint8 class map of one ``(H, W, 3)`` uint8 frame.
 
     A frame of another size than ``net.arch.input_size`` is resized to it (area
     interpolation) and the map resized back (nearest); the frame is padded to a
     multiple of ``2 ** depth`` and the map cropped. ``net`` must be in eval mode.
+    ``logit_bias`` adds a constant to classes' logits before the arg-max (a threshold
+    shift, for measuring; the plugin passes none).
     """
     arch = net.arch
     h, w = rgb.shape[:2]
@@ -204,7 +206,10 @@ def predict(net: UNet, rgb: np.ndarray) -> np.ndarray:
     frame = rgb if (w, h) == size else cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
     x, (fh, fw) = pad_to_multiple(to_input(frame, arch), 2**arch.depth)
     with torch.inference_mode():
-        labels = net(x)[0, :, :fh, :fw].argmax(dim=0).to(torch.uint8).numpy()
+        logits = net(x)[0, :, :fh, :fw]
+        for c, b in (logit_bias or {}).items():
+            logits[c] += b
+        labels = logits.argmax(dim=0).to(torch.uint8).numpy()
     if labels.shape != (h, w):
         labels = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
     return labels

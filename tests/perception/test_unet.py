@@ -93,6 +93,17 @@ def test_dice_loss_falls_under_a_few_optimisation_steps_on_a_toy():
     assert losses[-1] < 0.5 * losses[0]
 
 
+def test_predict_shifts_a_class_by_its_logit_bias_and_without_one_is_the_plain_arg_max():
+    torch.manual_seed(0)
+    net = UNet(Architecture(width=4, depth=2, input_size=(32, 24))).eval()
+    rgb = np.random.default_rng(0).integers(0, 256, (24, 32, 3), dtype=np.uint8)
+    assert np.array_equal(predict(net, rgb, None), predict(net, rgb))
+    assert np.array_equal(predict(net, rgb, {}), predict(net, rgb))
+    assert (predict(net, rgb, {int(SegClass.RIM): 1e6}) == int(SegClass.RIM)).all()
+    lowered = predict(net, rgb, {int(SegClass.BACKGROUND): -1e6})
+    assert not (lowered == int(SegClass.BACKGROUND)).any()
+
+
 def test_dice_ce_loss_adds_the_pixel_cross_entropy_to_the_dice():
     g = torch.Generator().manual_seed(1)
     target = torch.randint(0, len(SegClass), (2, 8, 8), generator=g)
