@@ -371,6 +371,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         lr=args.lr,
         augment=args.augment,
         loss=args.loss,
+        select=args.select,
         threads=args.threads,
         resume=args.resume,
     )
@@ -872,6 +873,14 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         choices=("dice", "dice+ce"),
         default=None,
         help="training loss: dice (the paper's soft Dice, default) or dice+ce (plus pixel cross-entropy)",
+    )
+    t.add_argument(
+        "--select",
+        choices=("iou", "decisions"),
+        default=None,
+        help="which epoch model.pt keeps: iou (validation rim + handle IoU, default) or decisions (the tree's "
+        "opening questions' balanced agreement on validation; needs data whose samples record their bag's "
+        "calibration)",
     )
     t.add_argument("--threads", type=_non_negative_int, default=0, help="torch CPU threads; 0: every core (default)")
     t.add_argument(

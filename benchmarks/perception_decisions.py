@@ -3,13 +3,15 @@
 IoU says how many pixels a model gets right; the tree only ever asks two questions of a
 frame: *is there an upward opening* (:class:`~autobag_bt.tree.leaves.conditions.UpwardOpening`,
 A_CH >= A1 and E_CH <= E1) and *is the opening ready* (``OpeningReady``, A_CH >= A2 and
-E_CH <= E2), both on the rim's convex hull. For every frame of a dataset this computes
-S, A_CH and E_CH from the model's map and from the simulator's ground truth (the UV
-labels where a frame has none), with the bag's own normalisers (the MuJoCo backend's
+E_CH <= E2), both on the rim's convex hull. For every frame of a dataset this asks them of
+the model's map and of the simulator's ground truth (the UV labels where a frame has
+none) through :class:`~autobag_bt.perception.decisions.DecisionTally`, with the bag's own
+normalisers (those the samples record, else the MuJoCo backend's
 :attr:`~sim.backend.MujocoBackend.calibration`), and prints for each question how often
 the two agree, how often the model says yes where the truth says no (false yes: the tree
 moves on too early) and the reverse (false no: the tree keeps working an opening that is
-there), and the median A_CH and E_CH of both.
+there), the balanced agreement ``train --select decisions`` ranks epochs by, and the
+median A_CH and E_CH of both.
 
 ``--rim-bias B`` adds B to the rim's logit before the arg-max (a threshold shift toward
 the rim, to measure how the decisions move with it; the plugin has no such option).
@@ -27,25 +29,22 @@ import statistics
 import sys
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from autobag_bt.params import PAPER  # noqa: E402
 from autobag_bt.perception.dataset import Dataset, split  # noqa: E402
+from autobag_bt.perception.decisions import DESCRIPTIONS, DecisionTally  # noqa: E402
 from autobag_bt.perception.learned import read_card, weights_path  # noqa: E402
-from autobag_bt.perception.metrics import compute_metrics  # noqa: E402
-from autobag_bt.perception.segmentation import SegClass, Segmentation  # noqa: E402
+from autobag_bt.perception.segmentation import SegClass  # noqa: E402
 from autobag_bt.perception.unet import load_weights, predict  # noqa: E402
-from sim.backend import MujocoBackend  # noqa: E402
-from sim.config import MujocoConfig  # noqa: E402
+from autobag_bt.robot.backend import BagCalibration  # noqa: E402
 
-T = PAPER.thresholds
-QUESTIONS = {
-    "upward opening (A_CH >= A1, E_CH <= E1)": (T.A1, T.E1),
-    "opening ready (A_CH >= A2, E_CH <= E2)": (T.A2, T.E2),
-}
+
+def _calibration(bag: str) -> BagCalibration:
+    from sim.backend import MujocoBackend
+    from sim.config import MujocoConfig
+
+    return MujocoBackend(MujocoConfig(bag=bag)).calibration
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,38 +66,29 @@ def main(argv: list[str] | None = None) -> int:
     if which == "val":
         entries = split(entries, card.get("training", {}).get("val_fraction", 0.2))[1]
     bias = {int(SegClass.RIM): args.rim_bias} if args.rim_bias else None
-    calibrations = {}
+    calibrations = data.calibrations()
+    tally = DecisionTally()
     rows: list[dict] = []
     for e in entries:
-        if e.bag not in calibrations:
-            calibrations[e.bag] = MujocoBackend(MujocoConfig(bag=e.bag)).calibration
+        if e.bag not in calibrations:  # collected before samples recorded it
+            calibrations[e.bag] = _calibration(e.bag)
         s = data.load(e)
         truth = s.truth if s.truth is not None else s.labels
-        cal = calibrations[e.bag]
-        mt = compute_metrics(Segmentation(truth, 0), cal)
-        mp = compute_metrics(Segmentation(predict(net, s.rgb, bias), 0), cal)
+        mp, mt = tally.add(predict(net, s.rgb, bias), truth, calibrations[e.bag])
         rows.append({"truth": mt, "model": mp})
     shift = f", rim logit {args.rim_bias:+g}" if args.rim_bias else ""
     print(f"{weights} on {args.data} ({which}{shift}): {len(rows)} frames, bags {sorted(calibrations)}")
     out: dict = {"model": str(weights), "data": str(args.data), "split": which, "rim_bias": args.rim_bias}
-    out |= {"frames": len(rows), "questions": {}}
-    for name, (a_min, e_max) in QUESTIONS.items():
-        t = np.array([r["truth"].opening(a_min, e_max) for r in rows])
-        p = np.array([r["model"].opening(a_min, e_max) for r in rows])
-        res = {
-            "truth_yes": int(t.sum()),
-            "agree": float((t == p).mean()),
-            "false_yes": int((p & ~t).sum()),
-            "false_no": int((~p & t).sum()),
-            "recall_of_yes": float((p & t).sum() / t.sum()) if t.sum() else None,
-        }
-        out["questions"][name] = res
+    out |= {"frames": len(rows), "questions": {}, "balanced_agreement": tally.score}
+    for q, res in tally.to_dict().items():
+        out["questions"][DESCRIPTIONS[q]] = res
         rec = "n/a" if res["recall_of_yes"] is None else f"{res['recall_of_yes']:.2f}"
         print(
-            f"  {name}: truth yes on {res['truth_yes']}/{len(rows)}; agree {res['agree']:.3f}; "
+            f"  {DESCRIPTIONS[q]}: truth yes on {res['reference_yes']}/{len(rows)}; agree {res['agree']:.3f}; "
             f"model yes where truth no {res['false_yes']}, model no where truth yes {res['false_no']} "
             f"(recall of the truth's yes {rec})"
         )
+    print(f"  balanced agreement over both questions: {tally.score:.3f}")
     for key, label in (("hull_area_ratio", "A_CH"), ("elongation", "E_CH")):
         both = [
             (getattr(r["truth"], key), getattr(r["model"], key)) for r in rows if r["truth"].valid and r["model"].valid

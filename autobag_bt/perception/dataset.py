@@ -37,6 +37,7 @@ import cv2
 import numpy as np
 
 from autobag_bt.perception.segmentation import SegClass
+from autobag_bt.robot.backend import BagCalibration
 
 FORMAT_VERSION = 1
 """Version of the on-disk layout; :class:`Dataset` refuses another."""
@@ -111,6 +112,12 @@ class Entry:
     size: tuple[int, int]
     files: dict[str, str]
     extra: dict[str, Any]
+
+    @property
+    def calibration(self) -> BagCalibration | None:
+        """The bag's metric normalisers when the sample was collected (``extra["calibration"]``), if recorded."""
+        cal = self.extra.get("calibration")
+        return None if cal is None else BagCalibration(float(cal["max_area_px"]), float(cal["max_rim_hull_px"]))
 
     def to_json(self) -> str:
         """The manifest line."""
@@ -271,6 +278,24 @@ class Dataset:
     def bags(self) -> list[str]:
         """The bags it holds samples of, sorted."""
         return sorted({e.bag for e in self.entries})
+
+    def calibrations(self) -> dict[str, BagCalibration]:
+        """Each bag's metric normalisers, for the bags whose samples record them (collected since they are).
+
+        Raises:
+            DatasetError: If two samples of one bag record different normalisers.
+        """
+        found: dict[str, BagCalibration] = {}
+        for e in self.entries:
+            cal = e.calibration
+            if cal is None:
+                continue
+            if found.setdefault(e.bag, cal) != cal:
+                raise DatasetError(
+                    f"{self.root / MANIFEST}: sample {e.id} records calibration {cal}, "
+                    f"other samples of bag {e.bag!r} {found[e.bag]}"
+                )
+        return found
 
     def load(self, entry: Entry) -> Sample:
         """The images of ``entry``."""

@@ -22,6 +22,9 @@ _SERIES_COLOURS = {  # RGB
     "train loss": (30, 30, 30),
     "val loss": (230, 120, 0),
     **{c.name.lower(): CLASS_COLOURS[c] if c != SegClass.BACKGROUND else (120, 120, 120) for c in SegClass},
+    "balanced": (30, 30, 30),
+    "upward agree": (0, 120, 220),
+    "upward recall": (220, 40, 40),
 }
 
 
@@ -71,23 +74,34 @@ def _panel(title: str, series: dict[str, Sequence[float | None]], y_max: float, 
 
 
 def learning_curve(history: Sequence[dict[str, Any]], path: Path) -> None:
-    """Write the learning curve: train and validation loss, and validation IoU per class, by epoch.
+    """Write the learning curve by epoch: losses, validation IoU per class and the opening questions.
+
+    The third panel, drawn where the history records ``val_decisions``, shows how the
+    tree's opening questions fare on validation.
 
     Args:
-        history: One dict an epoch with ``train_loss``, ``val_loss`` and ``val_iou``
-            (IoU by class name, ``None`` where undefined).
+        history: One dict an epoch with ``train_loss``, ``val_loss``, ``val_iou`` (IoU by
+            class name, ``None`` where undefined) and optionally ``val_decisions``
+            (:meth:`~autobag_bt.perception.decisions.DecisionTally.to_dict` plus ``score``).
         path: The PNG to write.
     """
     loss = {"train loss": [h["train_loss"] for h in history], "val loss": [h["val_loss"] for h in history]}
     top = max([v for vs in loss.values() for v in vs] + [1e-6])
     iou = {name: [h["val_iou"].get(name) for h in history] for name in (c.name.lower() for c in SegClass)}
-    img = np.vstack(
-        [
-            _panel("soft Dice loss", loss, y_max=top * 1.05, size=(640, 240)),
-            _panel("validation IoU (against the UV labels)", iou, y_max=1.0, size=(640, 240)),
-        ]
-    )
-    write_png(path, img)
+    panels = [
+        _panel("training loss", loss, y_max=top * 1.05, size=(640, 240)),
+        _panel("validation IoU (against the UV labels)", iou, y_max=1.0, size=(640, 240)),
+    ]
+    if any(h.get("val_decisions") for h in history):
+        dec = [h.get("val_decisions") or {} for h in history]
+        up = [d.get("upward_opening", {}) for d in dec]
+        series = {
+            "balanced": [d.get("score") for d in dec],
+            "upward agree": [u.get("agree") for u in up],
+            "upward recall": [u.get("recall_of_yes") for u in up],
+        }
+        panels.append(_panel("tree's opening questions on validation (against the UV labels)", series, 1.0, (640, 240)))
+    write_png(path, np.vstack(panels))
 
 
 def _map_rgb(labels: np.ndarray) -> np.ndarray:

@@ -11,11 +11,14 @@ A model directory holds::
     MODEL_DIR/
       checkpoint.pt       the last finished epoch: weights, optimiser, random state,
                           history (what --resume continues from)
-      model.pt            the best epoch's network, by validation rim + handle mean IoU
+      model.pt            the best epoch's network, by validation rim + handle mean IoU,
+                          or with --select decisions by how the tree's opening questions
+                          fare on it (:mod:`~autobag_bt.perception.decisions`)
       model.json          what model.pt is: architecture, classes, input size,
                           normalisation, training data (path, size, hash), settings,
                           per-class validation IoU, training time, history
-      learning_curve.png  loss and per-class validation IoU by epoch
+      learning_curve.png  loss, per-class validation IoU and (where the data records its
+                          bags' normalisers) the decisions' balanced agreement by epoch
       predictions.png     validation frames: RGB | UV label | prediction
 
 Every file is written as ``<name>.tmp`` and moved into place with ``os.replace``, so a
@@ -44,6 +47,7 @@ from tqdm import tqdm
 
 from autobag_bt.params import PAPER
 from autobag_bt.perception.dataset import HELD_OUT_BAGS, Dataset, DatasetError, Entry, split
+from autobag_bt.perception.decisions import DecisionTally
 from autobag_bt.perception.evaluate import CLASS_NAMES, IouReport, confusion
 from autobag_bt.perception.figures import learning_curve, prediction_grid
 from autobag_bt.perception.learned import CARD, WEIGHTS
@@ -59,6 +63,7 @@ from autobag_bt.perception.unet import (
     save_weights,
     sha256,
 )
+from autobag_bt.robot.backend import BagCalibration
 
 CHECKPOINT = "checkpoint.pt"
 CURVE = "learning_curve.png"
@@ -67,8 +72,13 @@ CHECKPOINT_FORMAT = 1
 OUTPUTS = (CHECKPOINT, WEIGHTS, CARD, CURVE, PREDICTIONS)
 """The files a training run writes in its model directory."""
 """The bag no model trains on: the unseen bag of the perception and trial benchmarks."""
-_SETTINGS = ("seed", "width", "depth", "batch_size", "lr", "weight_decay", "val_fraction", "augment", "loss")
+_SETTINGS = ("seed", "width", "depth", "batch_size", "lr", "weight_decay", "val_fraction", "augment", "loss", "select")
 """Settings a resumed run takes from its checkpoint (giving another value is refused)."""
+SELECTIONS = {
+    "iou": "validation rim + handle mean IoU against the UV labels",
+    "decisions": "balanced agreement of the tree's opening questions on validation, against the UV labels",
+}
+"""How the kept epoch (``model.pt``) is chosen: ``--select`` values and what each means."""
 
 
 class TrainingError(ValueError):
@@ -93,6 +103,9 @@ class TrainConfig:
         augment: Random flips and brightness/contrast jitter of the training frames.
         loss: Training loss, a key of :data:`~autobag_bt.perception.unet.LOSSES`
             (``dice``, the paper's, or ``dice+ce``).
+        select: How the kept epoch is chosen, a key of :data:`SELECTIONS`: ``iou``
+            (default) or ``decisions`` (needs every validation sample to record its bag's
+            normalisers, as ``collect`` writes them).
         threads: Torch CPU threads; 0: every core.
         resume: Continue from ``out/checkpoint.pt``.
     """
@@ -109,6 +122,7 @@ class TrainConfig:
     val_fraction: float | None = None
     augment: bool | None = None
     loss: str | None = None
+    select: str | None = None
     threads: int = 0
     resume: bool = False
 
@@ -125,6 +139,7 @@ def _defaults() -> dict[str, Any]:
         "val_fraction": p.val_fraction,
         "augment": True,
         "loss": "dice",
+        "select": "iou",
     }
 
 
@@ -148,6 +163,8 @@ class Plan:
     input_size: tuple[int, int]
     data_hash: str
     checkpoint: dict[str, Any] | None
+    val_calibrations: list[BagCalibration] | None
+    """Each validation sample's bag normalisers at ``input_size``; ``None`` if a sample records none."""
 
 
 def _load_checkpoint(path: Path) -> dict[str, Any]:
@@ -217,6 +234,8 @@ def check(cfg: TrainConfig) -> Plan:
         raise TrainingError(f"val_fraction {settings['val_fraction']!r} is out of range; valid: 0 < f < 1")
     if settings["loss"] not in LOSSES:
         raise TrainingError(f"--loss {settings['loss']!r} is not a loss; valid: {', '.join(LOSSES)}")
+    if settings["select"] not in SELECTIONS:
+        raise TrainingError(f"--select {settings['select']!r} is not a selection; valid: {', '.join(SELECTIONS)}")
     if cfg.threads < 0:
         raise TrainingError(f"--threads {cfg.threads} is out of range; valid: an integer >= 0 (0: every core)")
     train, val = split(data.entries, settings["val_fraction"])
@@ -237,7 +256,24 @@ def check(cfg: TrainConfig) -> Plan:
         raise TrainingError(f"--epochs {epochs}: the checkpoint has already trained {checkpoint['epoch']} epochs")
     sizes = [tuple(e.size) for e in data.entries]
     input_size = max(set(sizes), key=sizes.count)
-    return Plan(settings, epochs, data, train, val, input_size, data_hash, checkpoint)
+    try:
+        data.calibrations()
+    except DatasetError as e:
+        raise TrainingError(str(e)) from e
+    unrecorded = sorted({e.bag for e in val if e.calibration is None})
+    if unrecorded and settings["select"] == "decisions":
+        raise TrainingError(
+            f"--select decisions: {cfg.data}: validation samples of bag {unrecorded[0]!r} record no calibration "
+            "(collected before collect wrote it); collect again, or use --select iou"
+        )
+    cals = None if unrecorded else [_scaled(e.calibration, e.size, input_size) for e in val]  # type: ignore[arg-type]
+    return Plan(settings, epochs, data, train, val, input_size, data_hash, checkpoint, cals)
+
+
+def _scaled(cal: BagCalibration, size: tuple[int, int], to: tuple[int, int]) -> BagCalibration:
+    """A calibration in pixels of ``size`` frames, in pixels of frames resized to ``to``."""
+    k = (to[0] * to[1]) / (size[0] * size[1])
+    return BagCalibration(cal.max_area_px * k, cal.max_rim_hull_px * k)
 
 
 def _load_arrays(data: Dataset, entries: Sequence[Entry], size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -284,18 +320,29 @@ def padded_logits(net: UNet, x: torch.Tensor) -> torch.Tensor:
 
 
 def _validate(
-    net: UNet, rgb: np.ndarray, labels: np.ndarray, batch: int, loss_fn: Callable[..., torch.Tensor]
-) -> tuple[float, IouReport]:
+    net: UNet,
+    rgb: np.ndarray,
+    labels: np.ndarray,
+    batch: int,
+    loss_fn: Callable[..., torch.Tensor],
+    calibrations: Sequence[BagCalibration] | None = None,
+) -> tuple[float, IouReport, DecisionTally | None]:
+    """Validation loss, IoU report and, given each frame's calibration, the decisions' tally against the labels."""
     net.eval()
     cm = np.zeros((len(SegClass),) * 2, np.int64)
+    tally = DecisionTally() if calibrations is not None else None
     losses = []
     with torch.inference_mode():
         for i in range(0, len(rgb), batch):
             x, y = to_batch(rgb, labels, range(i, min(i + batch, len(rgb))))
             logits = padded_logits(net, x)
             losses.append(float(loss_fn(logits, y)) * len(x))
-            cm += confusion(logits.argmax(dim=1).numpy(), y.numpy())
-    return sum(losses) / len(rgb), IouReport.from_confusion(cm, len(rgb))
+            pred = logits.argmax(dim=1).numpy().astype(np.uint8)
+            cm += confusion(pred, y.numpy())
+            if tally is not None and calibrations is not None:
+                for j, p in enumerate(pred):
+                    tally.add(p, labels[i + j], calibrations[i + j])
+    return sum(losses) / len(rgb), IouReport.from_confusion(cm, len(rgb)), tally
 
 
 def _atomic_save(obj: Any, path: Path) -> None:
@@ -321,9 +368,10 @@ def _card(plan: Plan, arch: Architecture, net_params: int, state: dict[str, Any]
         "weights": WEIGHTS,
         "weights_sha256": sha256(out / WEIGHTS),
         "best_epoch": state["best_epoch"],
-        "selected_by": "validation rim + handle mean IoU against the UV labels",
+        "selected_by": SELECTIONS[plan.settings["select"]],
         "val_iou": best["val_iou"],
         "val_rim_handle_mean": best["val_rim_handle_mean"],
+        "val_decisions": best.get("val_decisions"),
         "training": {
             "data": str(Path(plan.data.root).resolve()),
             "data_hash": plan.data_hash,
@@ -412,7 +460,7 @@ def train(
             total += value * len(idx)
             bar.set_postfix(loss=f"{value:.3f}")
         bar.close()
-        val_loss, report = _validate(net, val_rgb, val_labels, bs, loss_fn)
+        val_loss, report, tally = _validate(net, val_rgb, val_labels, bs, loss_fn, plan.val_calibrations)
         seconds = time.perf_counter() - t0
         state["train_seconds"] += seconds
         state["epoch"] = epoch
@@ -426,8 +474,11 @@ def train(
                 "seconds": round(seconds, 2),
             }
         )
-        if report.score > state["best_score"] or state["best_epoch"] == 0:
-            state["best_score"], state["best_epoch"] = report.score, epoch
+        if tally is not None:
+            state["history"][-1]["val_decisions"] = {"score": tally.score, **tally.to_dict()}
+        score = tally.score if s["select"] == "decisions" and tally is not None else report.score
+        if score > state["best_score"] or state["best_epoch"] == 0:
+            state["best_score"], state["best_epoch"] = score, epoch
             save_weights(out / WEIGHTS, net)
             net.eval()
             prediction_grid([(r, lab, predict(net, r)) for r, lab, _ in show], out / PREDICTIONS)
@@ -449,9 +500,10 @@ def train(
             left = (plan.epochs - epoch) * state["train_seconds"] / max(1, len(state["history"]))
             ious = " ".join(f"{k} {v:.3f}" if v is not None else f"{k} n/a" for k, v in report.iou.items())
             best = " (best)" if state["best_epoch"] == epoch else ""
+            dec = f"  decisions {tally.score:.3f}" if tally is not None else ""
             print(
                 f"epoch {epoch}/{plan.epochs}: train loss {total / len(train_rgb):.4f}  val loss {val_loss:.4f}  "
-                f"val IoU {ious}  rim+handle {report.score:.3f}{best}  {seconds:.1f} s, ETA {left:.0f} s",
+                f"val IoU {ious}  rim+handle {report.score:.3f}{dec}{best}  {seconds:.1f} s, ETA {left:.0f} s",
                 file=progress,
             )
         if on_epoch is not None:

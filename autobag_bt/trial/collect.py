@@ -320,6 +320,8 @@ class QueueSink:
         if step in self.kept:
             return 0
         history = [r.primitive.kind for r in moved]
+        cal = self.backend.calibration  # the metric normalisers, so training can ask the tree's questions
+        calibration = {"max_area_px": cal.max_area_px, "max_rim_hull_px": cal.max_rim_hull_px}
         frames: list[tuple[Observation, dict[str, Any]]] = [(observation, {})]
         for index in range(1, self.renders):  # the same state, other looks, each seeded by its sample's name
             seed = int(np.random.SeedSequence([self.episode.seed, step, index]).generate_state(1)[0])
@@ -338,7 +340,7 @@ class QueueSink:
                 uv=frame.uv,
                 labels=self.labeller.segment(frame),
                 truth=frame.labels,
-                extra={"tier": self.episode.tier, **extra},
+                extra={"tier": self.episode.tier, "calibration": calibration, **extra},
             )
             with interrupts_deferred():  # a Ctrl-C mid-call would leave the queue's connection out of step
                 self.messages.put(("sample", sample))

@@ -34,15 +34,29 @@ def draw(rng: np.random.Generator, size: tuple[int, int] = (64, 48)) -> tuple[np
     return np.clip(rgb, 0, 255).astype(np.uint8), labels
 
 
-def write_dataset(root: Path, states: int = 12, renders: int = 1, size: tuple[int, int] = (64, 48)) -> Path:
-    """A dataset of ``states`` bag states (bag ``train1``) with both sides of the 80/20 split non-empty."""
+CALIBRATION = {"max_area_px": 800.0, "max_rim_hull_px": 400.0}
+"""Normalisers for the drawn 64 x 48 bags: S about 0.5, A_CH about 0.4 (every frame upward, three in four ready)."""
+
+
+def write_dataset(
+    root: Path,
+    states: int = 12,
+    renders: int = 1,
+    size: tuple[int, int] = (64, 48),
+    calibration: dict[str, float] | None = None,
+) -> Path:
+    """A dataset of ``states`` bag states (bag ``train1``) with both sides of the 80/20 split non-empty.
+
+    ``calibration``: the bag's normalisers recorded in every sample, as ``collect`` records them.
+    """
     rng = np.random.default_rng(0)
+    extra = {} if calibration is None else {"calibration": calibration}
     with DatasetWriter(root, info={"bags": ["train1"], "synthetic": True}) as w:
         for seed in range(states):
             for r in range(renders):
                 rgb, labels = draw(rng, size)
                 uv = np.zeros_like(rgb)
-                w.write(Sample("train1", seed, 0, r, [], rgb, uv, labels, truth=labels.copy()))
+                w.write(Sample("train1", seed, 0, r, [], rgb, uv, labels, truth=labels.copy(), extra=dict(extra)))
     train, val = split(Dataset(root).entries)
     assert train and val, "the synthetic states should fall on both sides of the split"
     return root

@@ -74,3 +74,22 @@ def test_a_directory_that_is_not_a_dataset_is_refused_with_how_to_make_one(tmp_p
     (tmp_path / "dataset.json").write_text('{"format": 99}')
     with pytest.raises(DatasetError, match="format 99"):
         DatasetWriter(tmp_path)
+
+
+def test_each_bags_calibration_is_read_from_its_samples_and_a_contradiction_is_refused(tmp_path):
+    cal = {"max_area_px": 3000.0, "max_rim_hull_px": 1000.0}
+    with DatasetWriter(tmp_path) as w:
+        for step in range(2):
+            s = sample(step)
+            s.extra = {"calibration": cal}
+            w.write(s)
+        w.write(sample(0, bag="train2"))  # collected before samples recorded it
+    data = Dataset(tmp_path)
+    assert {b: (c.max_area_px, c.max_rim_hull_px) for b, c in data.calibrations().items()} == {"train1": (3000, 1000)}
+    assert data.entries[-1].calibration is None
+    with DatasetWriter(tmp_path) as w:
+        s = sample(5)
+        s.extra = {"calibration": {**cal, "max_rim_hull_px": 999.0}}
+        w.write(s)
+    with pytest.raises(DatasetError, match=r"sample train1/s0001/t005/r0 records calibration .* other samples"):
+        Dataset(tmp_path).calibrations()

@@ -17,7 +17,7 @@ from autobag_bt.perception.dataset import Dataset, DatasetWriter, split
 from autobag_bt.perception.evaluate import IouReport, confusion, evaluate_dataset, iou_of
 from autobag_bt.perception.train import TrainConfig, TrainingError, check, train
 from autobag_bt.perception.unet import load_weights
-from tests.perception.synthetic import write_dataset
+from tests.perception.synthetic import CALIBRATION, write_dataset
 
 REPO = Path(__file__).resolve().parents[2]
 OUTPUTS = ("checkpoint.pt", "model.pt", "model.json", "learning_curve.png", "predictions.png")
@@ -157,6 +157,48 @@ def test_a_checkpoint_without_a_loss_setting_resumes_with_the_papers(data, tmp_p
     assert card["training"]["loss"] == "dice" and len(card["history"]) == 2
 
 
+def test_select_decisions_keeps_the_epoch_whose_opening_answers_fare_best(tmp_path):
+    data = write_dataset(tmp_path / "d", states=12, calibration=CALIBRATION)
+    card = train(
+        TrainConfig(data=data, out=tmp_path / "m", epochs=4, lr=3e-3, width=4, depth=2, threads=1, select="decisions"),
+        progress=None,
+    )
+    scores = [h["val_decisions"]["score"] for h in card["history"]]
+    assert all(0.0 <= x <= 1.0 for x in scores)
+    assert card["best_epoch"] == 1 + scores.index(max(scores))  # the first epoch of the best score
+    assert card["training"]["select"] == "decisions" and "opening questions" in card["selected_by"]
+    best = card["val_decisions"]
+    assert best == card["history"][card["best_epoch"] - 1]["val_decisions"]
+    n_val = len(split(Dataset(data).entries)[1])
+    assert best["upward_opening"]["frames"] == best["opening_ready"]["frames"] == n_val
+    # the weights kept are that epoch's: the benchmark's tally of model.pt reproduces the card's
+    from autobag_bt.perception.decisions import DecisionTally
+    from autobag_bt.perception.unet import predict
+
+    net, ds, t = load_weights(tmp_path / "m" / "model.pt"), Dataset(data), DecisionTally()
+    for e in split(ds.entries)[1]:
+        s = ds.load(e)
+        t.add(predict(net, s.rgb), s.labels, e.calibration)
+    assert t.score == pytest.approx(best["score"])
+
+
+def test_the_decisions_are_measured_whenever_the_data_records_calibrations(tmp_path):
+    data = write_dataset(tmp_path / "d", states=12, calibration=CALIBRATION)
+    card = train(TrainConfig(data=data, out=tmp_path / "m", epochs=1, width=4, depth=2, threads=1), progress=None)
+    assert card["training"]["select"] == "iou" and "IoU" in card["selected_by"]
+    assert "score" in card["history"][0]["val_decisions"]
+    plain = train(TrainConfig(data=write_dataset(tmp_path / "p"), out=tmp_path / "q", epochs=1, width=4, depth=2,
+                              threads=1), progress=None)  # fmt: skip
+    assert "val_decisions" not in plain["history"][0] and plain["val_decisions"] is None
+
+
+def test_select_decisions_needs_recorded_calibrations_and_says_so(data, tmp_path):
+    with pytest.raises(TrainingError, match=r"--select decisions: .* bag 'train1' record no calibration"):
+        check(TrainConfig(data=data, out=tmp_path / "m", select="decisions"))
+    with pytest.raises(TrainingError, match=r"--select 'best' is not a selection; valid: iou, decisions"):
+        check(TrainConfig(data=data, out=tmp_path / "m", select="best"))
+
+
 def test_an_unknown_loss_is_refused_in_words(data, tmp_path):
     with pytest.raises(TrainingError, match=r"--loss 'focal' is not a loss; valid: dice, dice\+ce"):
         check(TrainConfig(data=data, out=tmp_path / "m", loss="focal"))
@@ -181,6 +223,7 @@ def test_a_few_epochs_beat_chance(data, tmp_path):
             ["train", "{data}", "--out", "{trained}", "--resume", "--loss", "dice+ce"],
             "--loss 'dice+ce' (checkpoint: 'dice')",
         ),
+        (["train", "{data}", "--out", "{tmp}/m", "--select", "decisions"], "record no calibration"),
         (["eval-perception", "{tmp}/nomodel", "{data}"], "nomodel: no model there"),
         (["eval-perception", "{trained}", "{tmp}/nothing"], "not a dataset"),
         (["eval-perception", "{trained}", "{data}", "--json", "{tmp}/no/such/x.json"], "does not exist"),

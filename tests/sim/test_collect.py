@@ -13,6 +13,8 @@ import pytest
 
 from autobag_bt.perception.dataset import Dataset
 from autobag_bt.trial.collect import EPISODES, CollectConfig, collect
+from sim.backend import MujocoBackend
+from sim.config import MujocoConfig
 
 pytestmark = pytest.mark.sim
 
@@ -32,6 +34,8 @@ def test_two_workers_collect_two_bags_with_randomised_renders(tmp_path):
         sample = data.load(entry)
         assert sample.rgb.shape == (120, 160, 3) and sample.truth is not None
         assert ("look" in entry.extra) == (entry.render > 0)
+    # Each bag's normalisers are the backend's, recorded with its samples.
+    assert data.calibrations() == {b: MujocoBackend(MujocoConfig(bag=b)).calibration for b in ("train1", "train2")}
     # The UV labels of the simulator's frames meet the 0.90 IoU per class.
     quality = json.loads((out / "label_quality.json").read_text())
     assert all(v is None or v >= 0.9 for v in quality["iou"].values()), quality["iou"]

@@ -88,6 +88,9 @@ def test_collects_each_bag_with_uv_labels_and_ground_truth(tmp_path, painted):
         ("train2", 2),
     ]
     assert (out / "episodes" / "train1" / "s0000" / "log.jsonl").is_file()
+    # every sample records its bag's metric normalisers, so training can ask the tree's questions
+    cal = painted.made[0].calibration
+    assert {b: c for b, c in data.calibrations().items()} == {"train1": cal, "train2": cal}
     quality = json.loads((out / "label_quality.json").read_text())
     assert quality == result.label_quality
     assert quality["samples"] == 8 and set(quality["groups"]) == {"train1", "train2"}
@@ -310,7 +313,8 @@ def test_collect_train_evaluate_and_see_through_the_model(tmp_path, painted, cap
     assert cli.main(["collect", TREE, "--out", str(data), "--backend", "painted", "--bags", "train1,train2",
                      "--pairs-per-bag", "8", "--set", "steps=3"]) == 0  # fmt: skip
     assert cli.main(["train", str(data), "--out", str(model_dir), "--epochs", "1", "--width", "4",
-                     "--threads", "1"]) == 0  # fmt: skip
+                     "--threads", "1", "--select", "decisions"]) == 0  # fmt: skip
+    assert json.loads((model_dir / "model.json").read_text())["val_decisions"]["upward_opening"]["frames"] > 0
     report = tmp_path / "iou.json"
     assert cli.main(["eval-perception", str(model_dir), str(data), "--json", str(report)]) == 0
     measured = json.loads(report.read_text())
