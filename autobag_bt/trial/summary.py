@@ -7,27 +7,13 @@ interrupted sweep keeps what it measured.
 from __future__ import annotations
 
 import json
-import statistics
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from autobag_bt.trial.judge import FailureMode
-from autobag_bt.trial.result import RunStatus
 from autobag_bt.trial.runlog import jsonable, write_atomic
-from autobag_bt.trial.tables import no_state
-
-MODES = tuple(m.value for m in FailureMode)
-ENDED = frozenset(s.value for s in RunStatus if s.ended)
-"""``result.json`` statuses of runs that ended on their own, the judged ones."""
-
-
-def _mean_std(xs: list[float]) -> str:
-    if not xs:
-        return "-"
-    sd = statistics.pstdev(xs) if len(xs) > 1 else 0.0
-    return f"{statistics.mean(xs):.1f} +- {sd:.1f}"
+from autobag_bt.trial.tables import MODES, Cell, mean_std, pm
 
 
 @dataclass
@@ -103,38 +89,42 @@ class Summary:
         """Whether the trials span more than one method or bag (the table then names them)."""
         return len({(t.get("method"), t.get("bag")) for t in self.trials}) > 1
 
-    def rows(self) -> list[dict[str, Any]]:
-        """One row a (method, bag, tier) of the paper's measures."""
-        rows = []
+    def cells(self) -> list[Cell]:
+        """One :class:`~autobag_bt.trial.tables.Cell` a (method, bag, tier), in :meth:`by_cell` order.
+
+        The same aggregation as ``table.md`` and ``results.csv``, so the two files agree.
+        """
+        out = []
         for (method, bag, tier), ts in self.by_cell().items():
-            n = len(ts)
-            without_state = sum(no_state(t) for t in ts)
-            # only trials that ran to their end are judged; interrupted, timed-out and crashed ones are errors
-            judged = [t for t in ts if "open_bag" in t and t.get("status") in ENDED]
-            modes = Counter(t.get("failure_mode") for t in judged if t.get("failure_mode"))
-            # failed trials none of (A)-(E) describes (the tree stopped on its own; judge.failure_mode)
-            other = sum(1 for t in judged if not t.get("failure_mode") and not t.get("success_n2"))
-            rows.append(
-                {
-                    "method": method,
-                    "bag": bag,
-                    "tier": tier,
-                    "trials": n,
-                    "no_state": without_state,
-                    "started": n - without_state,
-                    "open_bag": sum(bool(t.get("open_bag")) for t in judged),
-                    "placed": _mean_std([t["placed"] for t in judged]),
-                    "contained": _mean_std([t["contained"] for t in judged]),
-                    "success_n1": sum(bool(t.get("success_n1")) for t in judged),
-                    "success_n2": sum(bool(t.get("success_n2")) for t in judged),
-                    "failure_modes": {m: modes.get(m, 0) for m in MODES},
-                    "other_failures": other,
-                    "errors": len(ts) - len(judged),
-                    "actions": _mean_std([t["actions"] for t in judged]),
-                    "wall_s": _mean_std([t["wall_s"] for t in ts if t.get("wall_s") is not None]),
-                }
-            )
-        return rows
+            c = Cell(str(method), str(bag), tier)
+            for t in ts:
+                c.add(t)
+            out.append(c)
+        return out
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One row a (method, bag, tier) of the paper's measures (means ± sample std over the judged trials)."""
+        return [
+            {
+                "method": c.method,
+                "bag": c.bag,
+                "tier": c.tier,
+                "trials": c.trials,
+                "no_state": c.no_state,
+                "started": c.started,
+                "open_bag": c.open_bag,
+                "placed": pm(*mean_std(c.placed)),
+                "contained": pm(*mean_std(c.contained)),
+                "success_n1": c.success_n1,
+                "success_n2": c.success_n2,
+                "failure_modes": dict(c.modes),
+                "other_failures": c.no_mode,
+                "errors": c.errors,
+                "actions": pm(*mean_std(c.actions)),
+                "wall_s": pm(*mean_std(c.wall_s)),
+            }
+            for c in self.cells()
+        ]
 
     def primitive_rows(self) -> list[dict[str, Any]]:
         """Over all trials, one row a primitive kind: how many were sent and how they ended."""

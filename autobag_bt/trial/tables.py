@@ -77,6 +77,8 @@ class Cell:
         success_n2: Trials with every object contained when lifted.
         modes: Judged trials each failure mode (A-E) ended.
         no_mode: Failed judged trials that no mode describes.
+        actions: Counted actions of each judged trial.
+        wall_s: Wall time of each trial that records one.
         seeds: The cell's seeds.
     """
 
@@ -93,6 +95,8 @@ class Cell:
     success_n2: int = 0
     modes: dict[str, int] = field(default_factory=lambda: dict.fromkeys(MODES, 0))
     no_mode: int = 0
+    actions: list[float] = field(default_factory=list)
+    wall_s: list[float] = field(default_factory=list)
     seeds: list[int] = field(default_factory=list)
 
     @property
@@ -120,6 +124,8 @@ class Cell:
         self.trials += 1
         if isinstance(trial.get("seed"), int):
             self.seeds.append(trial["seed"])
+        if trial.get("wall_s") is not None:
+            self.wall_s.append(float(trial["wall_s"]))
         if no_state(trial):
             self.no_state += 1
             return
@@ -129,6 +135,7 @@ class Cell:
         self.open_bag += bool(trial.get("open_bag"))
         self.placed.append(float(trial.get("placed") or 0))
         self.contained.append(float(trial.get("contained") or 0))
+        self.actions.append(float(trial.get("actions") or 0))
         self.success_n1 += bool(trial.get("success_n1"))
         self.success_n2 += bool(trial.get("success_n2"))
         mode = trial.get("failure_mode")
@@ -158,7 +165,8 @@ def mean_std(xs: Sequence[float]) -> tuple[float | None, float | None]:
     return statistics.mean(xs), (statistics.stdev(xs) if len(xs) > 1 else None)
 
 
-def _pm(mean: float | None, std: float | None) -> str:
+def pm(mean: float | None, std: float | None) -> str:
+    """``mean ± std`` to one decimal (``-`` for no value; the mean alone where std is undefined)."""
     if mean is None:
         return "-"
     return f"{mean:.1f}" if std is None else f"{mean:.1f} ± {std:.1f}"
@@ -231,14 +239,14 @@ def markdown(records: Iterable[dict[str, Any]], methods: Sequence[str] = (), set
         lines += ["", f"## {_table_title(bag)}", "", head]
         for c in (c for c in all_cells if c.bag == bag):
             lines.append(
-                f"| {c.tier} | {c.method} | sim | {_of(c.open_bag, c)} | {_pm(*mean_std(c.placed))} | "
-                f"{_pm(*mean_std(c.contained))} | {_of(c.success_n1, c)} | {_of(c.success_n2, c)} | "
+                f"| {c.tier} | {c.method} | sim | {_of(c.open_bag, c)} | {pm(*mean_std(c.placed))} | "
+                f"{pm(*mean_std(c.contained))} | {_of(c.success_n1, c)} | {_of(c.success_n2, c)} | "
                 f"{_modes_text(c)} | {_errors_text(c)} |"
             )
             p = c.paper
             if p is not None:
                 lines.append(
-                    f"| | {p.method} | paper | {p.open_bag}/{p.trials} | {_pm(*p.placed)} | {_pm(*p.contained)} | "
+                    f"| | {p.method} | paper | {p.open_bag}/{p.trials} | {pm(*p.placed)} | {pm(*p.contained)} | "
                     f"{p.success_n1}/{p.trials} | {p.success_n2}/{p.trials} | | |"
                 )
     return "\n".join(lines) + "\n"

@@ -12,6 +12,7 @@ from autobag_bt.robot import registry as backend_registry
 from autobag_bt.trial.compose import TrialConfig
 from autobag_bt.trial.result import RESET_FAILED
 from autobag_bt.trial.sweep import Summary, evaluate, primitive_outcomes
+from autobag_bt.trial.tables import markdown as table_markdown
 from tests.doubles import BackendEntryPoint, ScriptedBackend, bag_states
 
 
@@ -93,6 +94,22 @@ def test_summary_counts_over_started_trials_and_names_those_without_a_state():
     assert (row["trials"], row["started"], row["no_state"], row["errors"]) == (3, 1, 2, 2)
     md = s.markdown()
     assert "| 1 | 3 | 1/1 (+2 no state) |" in md and "| 1/1 (+2 no state) | 0/1 (+2 no state) |" in md
+
+
+def test_summary_and_table_give_a_cell_the_same_numbers():
+    base = {"method": "autobag", "bag": "train1", "tier": 1, "status": "failure", "open_bag": False}
+    base |= {"success_n1": False, "success_n2": False, "failure_mode": "A", "primitives": {}}
+    s = Summary(expected=3)
+    s.trials = [
+        {**base, "seed": i, "placed": p, "contained": p, "actions": a, "wall_s": w}
+        for i, (p, a, w) in enumerate([(0, 15, 100.0), (1, 12, 200.0), (2, 18, 330.0)])
+    ]
+    (row,) = s.rows()
+    # mean 1.0, sample std 1.0 (the population std would be 0.8)
+    assert (row["placed"], row["contained"], row["actions"]) == ("1.0 ± 1.0", "1.0 ± 1.0", "15.0 ± 3.0")
+    assert row["wall_s"] == "210.0 ± 115.3"
+    assert "| 0/3 | 1.0 ± 1.0 | 1.0 ± 1.0 | 0/3 | 0/3 |" in table_markdown(s.trials, ["autobag"])
+    assert "| 0/3 | 1.0 ± 1.0 | 1.0 ± 1.0 | 0/3 | 0/3 |" in s.markdown()
 
 
 def die_on_seed_1(cfg):
