@@ -117,6 +117,19 @@ def test_the_random_choices_follow_the_episode_seed(tmp_path, painted):
     assert kinds <= {"Rotate", "Shake", "Fold", "Compress", "Flip", "Recenter"}
 
 
+def test_the_stage_2_collection_works_an_upward_opening_with_stage_2s_actions(tmp_path, painted):
+    tree = str(ROOT / "trees" / "collect_open.yaml")
+    collect(config(tmp_path / "d", tree=tree, bags=("train1",), pairs_per_bag=30, parameters={"steps": 6}), status=None)
+    hist = {e.state: e.history for e in Dataset(tmp_path / "d").entries}
+    # on the painted double a Flip leaves the bag upward; the primitive after it is Stage 2's
+    after_upward = [h[i + 1] for h in hist.values() for i in range(len(h) - 1) if h[i] == "Flip"]
+    assert after_upward and set(after_upward) <= {"Dilate", "Rotate", "Shake", "Recenter"}
+    assert "Dilate" in {k for h in hist.values() for k in h}
+    # the paper's tree never dilates
+    collect(config(tmp_path / "p", bags=("train1",), pairs_per_bag=30, parameters={"steps": 6}), status=None)
+    assert "Dilate" not in {k for e in Dataset(tmp_path / "p").entries for k in e.history}
+
+
 def test_a_finished_collection_resumes_to_nothing_and_grows_on_request(tmp_path, painted):
     out = tmp_path / "data"
     collect(config(out), status=None)
