@@ -260,13 +260,14 @@ def check(cfg: TrainConfig) -> Plan:
         data.calibrations()
     except DatasetError as e:
         raise TrainingError(str(e)) from e
-    unrecorded = sorted({e.bag for e in val if e.calibration is None})
+    recorded = [(e, e.calibration) for e in val]
+    unrecorded = sorted({e.bag for e, cal in recorded if cal is None})
     if unrecorded and settings["select"] == "decisions":
         raise TrainingError(
             f"--select decisions: {cfg.data}: validation samples of bag {unrecorded[0]!r} record no calibration "
             "(collected before collect wrote it); collect again, or use --select iou"
         )
-    cals = None if unrecorded else [_scaled(e.calibration, e.size, input_size) for e in val]  # type: ignore[arg-type]
+    cals = None if unrecorded else [_scaled(cal, e.size, input_size) for e, cal in recorded if cal is not None]
     return Plan(settings, epochs, data, train, val, input_size, data_hash, checkpoint, cals)
 
 
