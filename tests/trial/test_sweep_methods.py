@@ -192,7 +192,9 @@ def test_a_killed_sweep_resumes_running_each_trial_exactly_once(tmp_path, seeded
         proc.send_signal(signal.SIGKILL)  # as the OOM killer, or a node going away: nothing is cleaned up
         proc.wait()
     # The pool's workers die with the sweep (SIGTERM from the kernel): none writes on behind a resume.
-    for _ in range(200):
+    # A worker's SIGTERM handler records its trial as interrupted first, which on a loaded machine
+    # takes seconds: wait up to a minute (the loop ends as soon as they are gone).
+    for _ in range(1200):
         if all(_dead(int(p.name)) for p in pids.iterdir()):
             break
         time.sleep(0.05)
