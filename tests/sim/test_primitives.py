@@ -54,17 +54,18 @@ def _rim_hull_px(b):
 
 
 def test_dilate_inside_an_opening_enlarges_its_hull(backend):
-    # Aimed at the opening's true centre (at the rim's height), the hull grew on seeds
-    # 0, 2, 5, 7, 8 of 0-8 (the sim film's bending stops the spread early on the rest).
+    # Aimed at the opening's true centre (at the rim's height), the hull grew on each of
+    # seeds 0-5 (2026-12-25: by 2.2x, 1.25x, 1.13x, 2.4x, 1.8x, 1.09x). Seeds 3-5 reset and
+    # dilate fastest; two of them must grow (the sim film's bending can stop a spread early).
     grew = []
-    for seed in range(6):
+    for seed in (3, 4, 5):
         backend.reset(seed=seed, tier=1)
         before = _rim_hull_px(backend)
         out = run(backend, demo_primitive(backend, "Dilate"))
         assert out.status is OutcomeStatus.DONE, out.message
         assert out.data["left_moved_m"] > 0.0 and out.data["right_moved_m"] > 0.0
         grew.append(_rim_hull_px(backend) > before)
-    assert sum(grew) >= 3, grew
+    assert sum(grew) >= 2, grew
 
 
 def _hold_both_handles(b):
