@@ -660,8 +660,7 @@ OPTION_HELP = (
 )
 
 PERCEPTION_OPTION_HELP = (
-    "perception model option, repeatable; for 'unet': model=MODEL_DIR (default: the shipped model), threads=N, "
-    "min_rim_region=F (rim regions under F x the largest relabelled bag; default: the model card's, else 0)"
+    "perception model option, repeatable; for 'unet': model=MODEL_DIR (default: the shipped model), threads=N"
 )
 
 

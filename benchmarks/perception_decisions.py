@@ -13,16 +13,10 @@ moves on too early) and the reverse (false no: the tree keeps working an opening
 there), the balanced agreement ``train --select decisions`` ranks epochs by, and the
 median A_CH and E_CH of both.
 
-``--min-rim-region F`` cleans the model's maps as the plugin's option of that name does
-(:func:`~autobag_bt.perception.cleanup.drop_stray_rim`; default 0, whatever the card says);
-``--oracle`` asks the questions of the truth itself in the model's place (cleaned the
-same way: what the clean-up would do to perfect maps).
-
 ``--rim-bias B`` adds B to the rim's logit before the arg-max (a threshold shift toward
 the rim, to measure how the decisions move with it; the plugin has no such option).
 
-Run: ``python benchmarks/perception_decisions.py MODEL DATA [--split val|all] [--rim-bias B]
-[--min-rim-region F] [--oracle] [--json OUT]``
+Run: ``python benchmarks/perception_decisions.py MODEL DATA [--split val|all] [--rim-bias B] [--json OUT]``
 (a table; no pass/fail). MODEL is a model directory or ``model.pt``; ``--split val`` (the
 default for a training set) takes the model's validation bag states.
 """
@@ -38,7 +32,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from autobag_bt.perception.cleanup import drop_stray_rim  # noqa: E402
 from autobag_bt.perception.dataset import Dataset, split  # noqa: E402
 from autobag_bt.perception.decisions import DESCRIPTIONS, DecisionTally  # noqa: E402
 from autobag_bt.perception.learned import read_card, weights_path  # noqa: E402
@@ -60,8 +53,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("data", type=Path)
     ap.add_argument("--split", choices=("val", "all"), default=None, help="default: val for a training set, else all")
     ap.add_argument("--rim-bias", type=float, default=0.0, help="added to the rim logit (default 0: the plugin's map)")
-    ap.add_argument("--min-rim-region", type=float, default=0.0, help="drop rim regions under F x the largest")
-    ap.add_argument("--oracle", action="store_true", help="the truth in the model's place")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
 
@@ -83,15 +74,11 @@ def main(argv: list[str] | None = None) -> int:
             calibrations[e.bag] = _calibration(e.bag)
         s = data.load(e)
         truth = s.truth if s.truth is not None else s.labels
-        mine = drop_stray_rim(truth if args.oracle else predict(net, s.rgb, bias), args.min_rim_region)
-        mp, mt = tally.add(mine, truth, calibrations[e.bag])
+        mp, mt = tally.add(predict(net, s.rgb, bias), truth, calibrations[e.bag])
         rows.append({"truth": mt, "model": mp})
     shift = f", rim logit {args.rim_bias:+g}" if args.rim_bias else ""
-    shift += f", min_rim_region {args.min_rim_region:g}" if args.min_rim_region else ""
-    shift += ", the truth as the model" if args.oracle else ""
     print(f"{weights} on {args.data} ({which}{shift}): {len(rows)} frames, bags {sorted(calibrations)}")
     out: dict = {"model": str(weights), "data": str(args.data), "split": which, "rim_bias": args.rim_bias}
-    out |= {"min_rim_region": args.min_rim_region, "oracle": args.oracle}
     out |= {"frames": len(rows), "questions": {}, "balanced_agreement": tally.score}
     for q, res in tally.to_dict().items():
         out["questions"][DESCRIPTIONS[q]] = res

@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from autobag_bt.perception.cleanup import drop_stray_rim
 from autobag_bt.perception.unet import UNet, load_weights, predict, sha256
 from autobag_bt.robot.backend import Observation
 
@@ -61,23 +60,16 @@ class UNetPerception:
         model: Model directory or ``model.pt``; ``None``: the shipped model, :data:`DEFAULT_MODEL_DIR`.
         threads: CPU threads torch uses (``torch.set_num_threads``, for the whole
             process); ``0`` leaves torch's setting alone.
-        min_rim_region: Rim regions smaller than this fraction of the largest are
-            relabelled bag before the tree sees the map
-            (:func:`~autobag_bt.perception.cleanup.drop_stray_rim`); ``None``: the model
-            card's ``inference.min_rim_region``, else 0 (off).
 
     Raises:
         ModelNotFoundError: If there is no model at ``model``.
-        ValueError: If the file is no model of this format, ``threads`` < 0, or
-            ``min_rim_region`` is not a fraction in ``[0, 1]``.
+        ValueError: If the file is no model of this format, or ``threads`` < 0.
     """
 
     name = "unet"
     needs_ground_truth = False
 
-    def __init__(
-        self, model: Path | str | None = None, threads: int | str = 1, min_rim_region: float | str | None = None
-    ) -> None:
+    def __init__(self, model: Path | str | None = None, threads: int | str = 1) -> None:
         given = threads
         try:
             threads = int(threads)
@@ -89,24 +81,16 @@ class UNetPerception:
         self.net: UNet = load_weights(self.weights)
         self.card = read_card(self.weights)
         self.sha256 = sha256(self.weights)
-        if min_rim_region is None:
-            min_rim_region = self.card.get("inference", {}).get("min_rim_region", 0.0)
-        try:
-            self.min_rim_region = float(min_rim_region)
-        except ValueError:
-            self.min_rim_region = -1.0
-        if not 0.0 <= self.min_rim_region <= 1.0:
-            raise ValueError(f"min_rim_region {min_rim_region!r} is out of range; valid: a fraction in [0, 1]")
         if threads:
             torch.set_num_threads(threads)
 
     def segment(self, observation: Observation) -> np.ndarray:
         """The ``(H, W)`` uint8 class map of the frame (its own size whatever the model's input size)."""
-        return self.predict(observation.rgb)
+        return predict(self.net, observation.rgb)
 
     def predict(self, rgb: np.ndarray) -> np.ndarray:
-        """The class map of an ``(H, W, 3)`` uint8 RGB frame, stray rim regions dropped per ``min_rim_region``."""
-        return drop_stray_rim(predict(self.net, rgb), self.min_rim_region)
+        """The class map of an ``(H, W, 3)`` uint8 RGB frame."""
+        return predict(self.net, rgb)
 
     def describe(self) -> dict[str, Any]:
         """What ``result.json`` records of the model: name, weights file and SHA-256, architecture."""
@@ -116,5 +100,4 @@ class UNetPerception:
             "sha256": self.sha256,
             "arch": self.net.arch.to_dict(),
             "best_epoch": self.card.get("best_epoch"),
-            "min_rim_region": self.min_rim_region,
         }
