@@ -54,9 +54,9 @@ def _rim_hull_px(b):
 
 
 def test_dilate_inside_an_opening_enlarges_its_hull(backend):
-    # Aimed at the opening's true centre (at the rim's height), the hull grew on each of
-    # seeds 0-5 (2026-12-25: by 2.2x, 1.25x, 1.13x, 2.4x, 1.8x, 1.09x). Seeds 3-5 reset and
-    # dilate fastest; two of them must grow (the sim film's bending can stop a spread early).
+    # Aimed at the opening's true centre (at the rim's height), the hull grows on each of
+    # seeds 0-5 (by 1.09x to 2.4x). Seeds 3-5 reset and dilate fastest; two of them must
+    # grow (the sim film's bending can stop a spread early).
     grew = []
     for seed in (3, 4, 5):
         backend.reset(seed=seed, tier=1)
