@@ -1,17 +1,18 @@
 """Speed of the perception U-Net on the CPU (goal: <= 20 ms a frame on one core at 160 x 120).
 
-For each width (depth 4 unless ``--depth``):
+For each width (depth 4 unless ``--depth``), at the frame size ``--size`` (default 160x120,
+the simulator's perception resolution):
 
-* **ms/frame**: median over ``--frames`` calls of ``predict`` on a 160 x 120 frame, one
+* **ms/frame**: median over ``--frames`` calls of ``predict`` on a frame of ``--size``, one
   torch thread (what the ``unet`` plugin uses), after warm-up;
 * **train s/batch**: median seconds of a training step (forward, soft Dice, backward,
   Adam) on a batch of 8 frames, ``--train-threads`` threads;
 * **params** and **MB** of the saved ``model.pt``;
 * with ``--iou SECONDS``: each width trained for that much process CPU time on a synthetic
-  160 x 120 dataset (``tests/perception/synthetic.py``: drawn bags, not the simulator),
+  dataset of ``--size`` (``tests/perception/synthetic.py``: drawn bags, not the simulator),
   and the validation rim + handle IoU it reached, and that IoU per CPU-second.
 
-Run: ``python benchmarks/perception_speed.py [--widths 4 8 16] [--iou 60]`` (a table;
+Run: ``python benchmarks/perception_speed.py [--widths 4 8 16] [--size 320x240] [--iou 60]`` (a table;
 no pass/fail).
 """
 
@@ -48,8 +49,20 @@ from tests.perception.synthetic import write_dataset  # noqa: E402
 SIZE = (160, 120)
 
 
+def frame_size(text: str) -> tuple[int, int]:
+    """``WxH`` as ``(W, H)``."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not WxH, e.g. 320x240") from None
+    if not (16 <= w <= 1280 and 16 <= h <= 960):
+        raise argparse.ArgumentTypeError(f"{text!r} is out of range; valid: 16x16 to 1280x960")
+    return w, h
+
+
 def inference_ms(net: UNet, frames: int) -> float:
-    rgb = np.random.default_rng(0).integers(0, 255, (SIZE[1], SIZE[0], 3), dtype=np.uint8)
+    w, h = net.arch.input_size
+    rgb = np.random.default_rng(0).integers(0, 255, (h, w, 3), dtype=np.uint8)
     torch.set_num_threads(1)
     for _ in range(5):
         predict(net, rgb)
@@ -64,7 +77,8 @@ def inference_ms(net: UNet, frames: int) -> float:
 def train_step_s(net: UNet, threads: int, steps: int = 8) -> float:
     torch.set_num_threads(threads)
     rng = np.random.default_rng(0)
-    x = to_input(rng.integers(0, 255, (8, SIZE[1], SIZE[0], 3), dtype=np.uint8), net.arch)
+    w, h = net.arch.input_size
+    x = to_input(rng.integers(0, 255, (8, h, w, 3), dtype=np.uint8), net.arch)
     x, _ = pad_to_multiple(x, 2**net.arch.depth)
     y = torch.from_numpy(rng.integers(0, 4, (8, x.shape[2], x.shape[3]))).long()
     opt = torch.optim.Adam(net.parameters(), lr=5e-4, weight_decay=1e-6)
@@ -81,7 +95,9 @@ def train_step_s(net: UNet, threads: int, steps: int = 8) -> float:
     return statistics.median(times[2:])
 
 
-def iou_after(width: int, depth: int, cpu_seconds: float, data: Path, threads: int) -> tuple[float, float, int]:
+def iou_after(
+    width: int, depth: int, size: tuple[int, int], cpu_seconds: float, data: Path, threads: int
+) -> tuple[float, float, int]:
     """Train on ``data`` for ``cpu_seconds`` of process CPU time; (val rim+handle IoU, CPU s, steps)."""
     torch.set_num_threads(threads)
     ds = Dataset(data)
@@ -89,7 +105,7 @@ def iou_after(width: int, depth: int, cpu_seconds: float, data: Path, threads: i
     rgb = np.stack([ds.load(e).rgb for e in train])
     labels = np.stack([ds.load(e).labels for e in train])
     torch.manual_seed(0)
-    net = UNet(Architecture(width=width, depth=depth, input_size=SIZE))
+    net = UNet(Architecture(width=width, depth=depth, input_size=size))
     opt = torch.optim.Adam(net.parameters(), lr=5e-4, weight_decay=1e-6)
     g = torch.Generator().manual_seed(0)
     t0, steps = time.process_time(), 0
@@ -112,6 +128,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--widths", type=int, nargs="+", default=[4, 8, 16])
     p.add_argument("--depth", type=int, default=4)
+    p.add_argument("--size", type=frame_size, default=SIZE, metavar="WxH", help="frame size (default 160x120)")
     p.add_argument("--frames", type=int, default=50)
     p.add_argument("--train-threads", type=int, default=1)
     p.add_argument("--iou", type=float, default=0.0, metavar="SECONDS", help="CPU seconds of training per width")
@@ -119,7 +136,8 @@ def main() -> None:
     data = None
     tmp = tempfile.TemporaryDirectory()
     if args.iou > 0:
-        data = write_dataset(Path(tmp.name) / "data", states=80, size=SIZE)
+        data = write_dataset(Path(tmp.name) / "data", states=80, size=args.size)
+    print(f"frame {args.size[0]} x {args.size[1]}")
     head = "| width | depth | params | MB | ms/frame (1 thread) | train s/batch of 8 |"
     if data is not None:
         head += " val rim+handle IoU | CPU s | IoU per CPU-minute |"
@@ -127,7 +145,7 @@ def main() -> None:
     print("|" + "---|" * (head.count("|") - 1))
     for w in args.widths:
         torch.manual_seed(0)
-        net = UNet(Architecture(width=w, depth=args.depth, input_size=SIZE)).eval()
+        net = UNet(Architecture(width=w, depth=args.depth, input_size=args.size)).eval()
         path = Path(tmp.name) / f"w{w}.pt"
         save_weights(path, net)
         row = (
@@ -135,7 +153,7 @@ def main() -> None:
             f"{inference_ms(net, args.frames):.1f} | {train_step_s(net, args.train_threads):.3f} |"
         )
         if data is not None:
-            iou, used, steps = iou_after(w, args.depth, args.iou, data, args.train_threads)
+            iou, used, steps = iou_after(w, args.depth, args.size, args.iou, data, args.train_threads)
             row += f" {iou:.3f} ({steps} steps) | {used:.0f} | {60 * iou / used:.3f} |"
         print(row, flush=True)
     tmp.cleanup()
