@@ -114,6 +114,15 @@ def _int_at_least(least: int) -> Callable[[str], int]:
 _non_negative_int, _positive_int = _int_at_least(0), _int_at_least(1)
 
 
+def _frame_size(text: str) -> tuple[int, int]:
+    """An argparse type: ``WxH`` in whole pixels, as ``(W, H)`` (the range is checked by the command)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH in whole pixels, e.g. 320x240, got '{text}'") from None
+    return w, h
+
+
 def _positive_number(unit: str) -> Callable[[str], float]:
     """An argparse type: a finite number of ``unit`` > 0, refused in words naming the range."""
 
@@ -372,6 +381,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         augment=args.augment,
         loss=args.loss,
         select=args.select,
+        input_size=args.input_size,
         threads=args.threads,
         resume=args.resume,
     )
@@ -881,6 +891,14 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         help="which epoch model.pt keeps: iou (validation rim + handle IoU, default) or decisions (the tree's "
         "opening questions' balanced agreement on validation; needs data whose samples record their bag's "
         "calibration)",
+    )
+    t.add_argument(
+        "--input-size",
+        type=_frame_size,
+        default=None,
+        metavar="WxH",
+        help="frame size the network is trained at, W 16-1280, H 16-960; other frames are resized "
+        "(default: the dataset's frame size)",
     )
     t.add_argument("--threads", type=_non_negative_int, default=0, help="torch CPU threads; 0: every core (default)")
     t.add_argument(

@@ -72,13 +72,29 @@ CHECKPOINT_FORMAT = 1
 OUTPUTS = (CHECKPOINT, WEIGHTS, CARD, CURVE, PREDICTIONS)
 """The files a training run writes in its model directory."""
 """The bag no model trains on: the unseen bag of the perception and trial benchmarks."""
-_SETTINGS = ("seed", "width", "depth", "batch_size", "lr", "weight_decay", "val_fraction", "augment", "loss", "select")
+_SETTINGS = (
+    "seed",
+    "width",
+    "depth",
+    "batch_size",
+    "lr",
+    "weight_decay",
+    "val_fraction",
+    "augment",
+    "loss",
+    "select",
+    "input_size",
+)
 """Settings a resumed run takes from its checkpoint (giving another value is refused)."""
 SELECTIONS = {
     "iou": "validation rim + handle mean IoU against the UV labels",
     "decisions": "balanced agreement of the tree's opening questions on validation, against the UV labels",
 }
 """How the kept epoch (``model.pt``) is chosen: ``--select`` values and what each means."""
+
+
+INPUT_SIZE_RANGE = ((16, 1280), (16, 960))
+"""Least and most ``(W, H)`` of :attr:`TrainConfig.input_size`: ``((W_min, W_max), (H_min, H_max))``."""
 
 
 class TrainingError(ValueError):
@@ -106,6 +122,9 @@ class TrainConfig:
         select: How the kept epoch is chosen, a key of :data:`SELECTIONS`: ``iou``
             (default) or ``decisions`` (needs every validation sample to record its bag's
             normalisers, as ``collect`` writes them).
+        input_size: ``(W, H)`` frame size the network is trained at, each side
+            :data:`INPUT_SIZE_RANGE`; frames of another size are resized to it (RGB by
+            area, labels to the nearest pixel). ``None``: the dataset's most common frame size.
         threads: Torch CPU threads; 0: every core.
         resume: Continue from ``out/checkpoint.pt``.
     """
@@ -123,6 +142,7 @@ class TrainConfig:
     augment: bool | None = None
     loss: str | None = None
     select: str | None = None
+    input_size: tuple[int, int] | None = None
     threads: int = 0
     resume: bool = False
 
@@ -140,6 +160,7 @@ def _defaults() -> dict[str, Any]:
         "augment": True,
         "loss": "dice",
         "select": "iou",
+        "input_size": None,
     }
 
 
@@ -206,6 +227,8 @@ def check(cfg: TrainConfig) -> Plan:
         raise TrainingError(f"--out {out}: exists and is not a directory")
     checkpoint = None
     given = {k: getattr(cfg, k) for k in _SETTINGS if getattr(cfg, k) is not None}
+    if "input_size" in given:
+        given["input_size"] = _checked_size(given["input_size"])
     settings = {**_defaults(), **given}
     if cfg.resume:
         if not (out / CHECKPOINT).is_file():
@@ -255,7 +278,9 @@ def check(cfg: TrainConfig) -> Plan:
     if checkpoint is not None and checkpoint["epoch"] > epochs:
         raise TrainingError(f"--epochs {epochs}: the checkpoint has already trained {checkpoint['epoch']} epochs")
     sizes = [tuple(e.size) for e in data.entries]
-    input_size = max(set(sizes), key=sizes.count)
+    if settings["input_size"] is None:
+        settings["input_size"] = list(max(set(sizes), key=sizes.count))
+    input_size = (int(settings["input_size"][0]), int(settings["input_size"][1]))
     try:
         data.calibrations()
     except DatasetError as e:
@@ -269,6 +294,21 @@ def check(cfg: TrainConfig) -> Plan:
         )
     cals = None if unrecorded else [_scaled(cal, e.size, input_size) for e, cal in recorded if cal is not None]
     return Plan(settings, epochs, data, train, val, input_size, data_hash, checkpoint, cals)
+
+
+def _checked_size(size: Any) -> list[int]:
+    """``size`` as ``[W, H]`` if it is two whole numbers within :data:`INPUT_SIZE_RANGE`."""
+    (w_lo, w_hi), (h_lo, h_hi) = INPUT_SIZE_RANGE
+    try:
+        w, h = size
+        whole = all(isinstance(v, int) and not isinstance(v, bool) for v in (w, h))
+        ok = whole and w_lo <= w <= w_hi and h_lo <= h <= h_hi
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        shown = "x".join(map(str, size)) if isinstance(size, (tuple, list)) else repr(size)
+        raise TrainingError(f"--input-size {shown} is out of range; valid: WxH with W {w_lo}-{w_hi}, H {h_lo}-{h_hi}")
+    return [int(w), int(h)]
 
 
 def _scaled(cal: BagCalibration, size: tuple[int, int], to: tuple[int, int]) -> BagCalibration:

@@ -16,7 +16,7 @@ from autobag_bt.cli import main
 from autobag_bt.perception.dataset import Dataset, DatasetWriter, split
 from autobag_bt.perception.evaluate import IouReport, confusion, evaluate_dataset, iou_of
 from autobag_bt.perception.train import TrainConfig, TrainingError, check, train
-from autobag_bt.perception.unet import load_weights
+from autobag_bt.perception.unet import load_weights, predict
 from tests.perception.synthetic import CALIBRATION, write_dataset
 
 REPO = Path(__file__).resolve().parents[2]
@@ -157,6 +157,21 @@ def test_a_checkpoint_without_a_loss_setting_resumes_with_the_papers(data, tmp_p
     assert card["training"]["loss"] == "dice" and len(card["history"]) == 2
 
 
+def test_input_size_trains_at_another_resolution_and_the_model_maps_frames_of_the_data_size(data, tmp_path):
+    cfg = dict(data=data, epochs=1, width=4, depth=2, threads=1, input_size=(32, 24))
+    card = train(TrainConfig(out=tmp_path / "m", **cfg), progress=None)
+    assert card["input_size"] == [32, 24] and card["training"]["input_size"] == [32, 24]
+    net = load_weights(tmp_path / "m" / "model.pt")
+    assert tuple(net.arch.input_size) == (32, 24)
+    sample = Dataset(data).load(Dataset(data).entries[0])
+    assert predict(net, sample.rgb).shape == sample.labels.shape == (48, 64)  # resized in, and back out
+    # a resume keeps the size without being told it again
+    resumed = train(
+        TrainConfig(out=tmp_path / "m", resume=True, **{**cfg, "epochs": 2, "input_size": None}), progress=None
+    )
+    assert resumed["input_size"] == [32, 24] and len(resumed["history"]) == 2
+
+
 def test_select_decisions_keeps_the_epoch_whose_opening_answers_fare_best(tmp_path):
     data = write_dataset(tmp_path / "d", states=12, calibration=CALIBRATION)
     card = train(
@@ -224,6 +239,11 @@ def test_a_few_epochs_beat_chance(data, tmp_path):
             "--loss 'dice+ce' (checkpoint: 'dice')",
         ),
         (["train", "{data}", "--out", "{tmp}/m", "--select", "decisions"], "record no calibration"),
+        (["train", "{data}", "--out", "{tmp}/m", "--input-size", "8x48"], "--input-size 8x48 is out of range; valid"),
+        (
+            ["train", "{data}", "--out", "{trained}", "--resume", "--input-size", "32x24"],
+            "--input-size [32, 24] (checkpoint: [64, 48])",
+        ),
         (["eval-perception", "{tmp}/nomodel", "{data}"], "nomodel: no model there"),
         (["eval-perception", "{trained}", "{tmp}/nothing"], "not a dataset"),
         (["eval-perception", "{trained}", "{data}", "--json", "{tmp}/no/such/x.json"], "does not exist"),
