@@ -37,8 +37,10 @@ run: install
 	  if [ $$rc -eq 1 ]; then echo "make run: the trial ended without success (see runs/demo/result.json)"; \
 	  elif [ $$rc -ne 0 ]; then exit $$rc; fi
 
+# pytest-xdist spreads the tests over the machine's cores (at most 8 workers; --dist
+# worksteal keeps both busy to the end). Plain `pytest` still runs in one process.
 test: install
-	MUJOCO_GL=egl $(PY) -m pytest -q
+	MUJOCO_GL=egl $(PY) -m pytest -q -n auto --maxprocesses 8 --dist worksteal
 
 lint: install
 	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check . && $(VENV)/bin/lint-imports
