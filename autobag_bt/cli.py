@@ -382,6 +382,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         loss=args.loss,
         select=args.select,
         input_size=args.input_size,
+        init=None if args.init is None else Path(args.init),
         threads=args.threads,
         resume=args.resume,
     )
@@ -899,6 +900,13 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         metavar="WxH",
         help="frame size the network is trained at, W 16-1280, H 16-960; other frames are resized "
         "(default: the dataset's frame size)",
+    )
+    t.add_argument(
+        "--init",
+        metavar="MODEL",
+        default=None,
+        help="start from this model's weights (directory or model.pt; fine-tuning), taking its width and depth; "
+        "not with --resume",
     )
     t.add_argument("--threads", type=_non_negative_int, default=0, help="torch CPU threads; 0: every core (default)")
     t.add_argument(

@@ -29,6 +29,7 @@ with the same thread count, the result is the one an uninterrupted run gives.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -50,13 +51,14 @@ from autobag_bt.perception.dataset import HELD_OUT_BAGS, Dataset, DatasetError, 
 from autobag_bt.perception.decisions import DecisionTally
 from autobag_bt.perception.evaluate import CLASS_NAMES, IouReport, confusion
 from autobag_bt.perception.figures import learning_curve, prediction_grid
-from autobag_bt.perception.learned import CARD, WEIGHTS
+from autobag_bt.perception.learned import CARD, WEIGHTS, ModelNotFoundError, weights_path
 from autobag_bt.perception.segmentation import SegClass
 from autobag_bt.perception.unet import (
     LOSS_NAMES,
     LOSSES,
     Architecture,
     UNet,
+    load_weights,
     pad_to_multiple,
     parameter_count,
     predict,
@@ -125,6 +127,9 @@ class TrainConfig:
         input_size: ``(W, H)`` frame size the network is trained at, each side
             :data:`INPUT_SIZE_RANGE`; frames of another size are resized to it (RGB by
             area, labels to the nearest pixel). ``None``: the dataset's most common frame size.
+        init: A model (directory or ``model.pt``) whose weights training starts from
+            (fine-tuning) instead of random ones; its width and depth are taken (given
+            ones must agree) and its input size may differ. Not with ``resume``.
         threads: Torch CPU threads; 0: every core.
         resume: Continue from ``out/checkpoint.pt``.
     """
@@ -143,6 +148,7 @@ class TrainConfig:
     loss: str | None = None
     select: str | None = None
     input_size: tuple[int, int] | None = None
+    init: Path | None = None
     threads: int = 0
     resume: bool = False
 
@@ -186,6 +192,9 @@ class Plan:
     checkpoint: dict[str, Any] | None
     val_calibrations: list[BagCalibration] | None
     """Each validation sample's bag normalisers at ``input_size``; ``None`` if a sample records none."""
+    init: UNet | None = None
+    """The network whose weights training starts from (``TrainConfig.init``; ``settings["init"]`` records
+    its weights file and their SHA-256); ``None``: random weights."""
 
 
 def _load_checkpoint(path: Path) -> dict[str, Any]:
@@ -227,6 +236,22 @@ def check(cfg: TrainConfig) -> Plan:
         raise TrainingError(f"--out {out}: exists and is not a directory")
     checkpoint = None
     given = {k: getattr(cfg, k) for k in _SETTINGS if getattr(cfg, k) is not None}
+    init, init_record = None, None
+    if cfg.init is not None:
+        if cfg.resume:
+            raise TrainingError("--init and --resume: give one (a resumed run continues from its checkpoint's weights)")
+        try:
+            init_weights = weights_path(cfg.init)
+            init = load_weights(init_weights)
+        except (ModelNotFoundError, ValueError) as e:
+            raise TrainingError(f"--init: {e}") from e
+        for key in ("width", "depth"):
+            have = getattr(init.arch, key)
+            if given.setdefault(key, have) != have:
+                raise TrainingError(
+                    f"--{key} {given[key]!r}: the --init model has {key} {have}; leave it out or match it"
+                )
+        init_record = {"weights": str(init_weights.resolve()), "sha256": sha256(init_weights)}
     if "input_size" in given:
         given["input_size"] = _checked_size(given["input_size"])
     settings = {**_defaults(), **given}
@@ -278,6 +303,8 @@ def check(cfg: TrainConfig) -> Plan:
     if checkpoint is not None and checkpoint["epoch"] > epochs:
         raise TrainingError(f"--epochs {epochs}: the checkpoint has already trained {checkpoint['epoch']} epochs")
     sizes = [tuple(e.size) for e in data.entries]
+    if not cfg.resume:  # a resumed run keeps its checkpoint's record
+        settings["init"] = init_record
     if settings["input_size"] is None:
         settings["input_size"] = list(max(set(sizes), key=sizes.count))
     input_size = (int(settings["input_size"][0]), int(settings["input_size"][1]))
@@ -293,7 +320,7 @@ def check(cfg: TrainConfig) -> Plan:
             "(collected before collect wrote it); collect again, or use --select iou"
         )
     cals = None if unrecorded else [_scaled(cal, e.size, input_size) for e, cal in recorded if cal is not None]
-    return Plan(settings, epochs, data, train, val, input_size, data_hash, checkpoint, cals)
+    return Plan(settings, epochs, data, train, val, input_size, data_hash, checkpoint, cals, init)
 
 
 def _checked_size(size: Any) -> list[int]:
@@ -461,10 +488,14 @@ def train(
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     arch = Architecture(width=s["width"], depth=s["depth"], input_size=plan.input_size)
+    if plan.init is not None:  # its normalisation too: the weights expect it
+        arch = dataclasses.replace(plan.init.arch, input_size=plan.input_size)
     train_rgb, train_labels = _load_arrays(plan.data, plan.train, plan.input_size)
     val_rgb, val_labels = _load_arrays(plan.data, plan.val, plan.input_size)
     torch.manual_seed(s["seed"])
     net = UNet(arch)
+    if plan.init is not None:
+        net.load_state_dict(plan.init.state_dict())
     opt = torch.optim.Adam(net.parameters(), lr=s["lr"], weight_decay=s["weight_decay"])
     g = torch.Generator().manual_seed(s["seed"])
     state: dict[str, Any] = {"epoch": 0, "history": [], "best_epoch": 0, "best_score": -math.inf, "train_seconds": 0.0}

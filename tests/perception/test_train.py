@@ -16,7 +16,7 @@ from autobag_bt.cli import main
 from autobag_bt.perception.dataset import Dataset, DatasetWriter, split
 from autobag_bt.perception.evaluate import IouReport, confusion, evaluate_dataset, iou_of
 from autobag_bt.perception.train import TrainConfig, TrainingError, check, train
-from autobag_bt.perception.unet import load_weights, predict
+from autobag_bt.perception.unet import load_weights, predict, sha256
 from tests.perception.synthetic import CALIBRATION, write_dataset
 
 REPO = Path(__file__).resolve().parents[2]
@@ -172,6 +172,29 @@ def test_input_size_trains_at_another_resolution_and_the_model_maps_frames_of_th
     assert resumed["input_size"] == [32, 24] and len(resumed["history"]) == 2
 
 
+def test_init_starts_from_a_models_weights_at_any_input_size_and_the_card_names_them(data, trained, tmp_path):
+    source = load_weights(trained / "model.pt")
+    # a learning rate too small to move any weight: what the run ends with is what it started from
+    cfg = dict(data=data, epochs=1, lr=1e-12, threads=1, input_size=(32, 24), init=trained)
+    card = train(TrainConfig(out=tmp_path / "ft", **cfg), progress=None)
+    tuned = load_weights(tmp_path / "ft" / "model.pt")
+    assert tuple(tuned.arch.input_size) == (32, 24) and tuned.arch.width == source.arch.width == 4
+    # the parameters, not the batch-norm statistics, which training mode updates at any learning rate
+    pairs = zip(tuned.parameters(), source.parameters(), strict=True)
+    assert all(torch.allclose(a, b, atol=1e-6) for a, b in pairs)
+    assert card["training"]["init"] == {
+        "weights": str((trained / "model.pt").resolve()),
+        "sha256": sha256(trained / "model.pt"),
+    }
+    fresh = train(TrainConfig(out=tmp_path / "fresh", **{**cfg, "init": None, "width": 4}), progress=None)
+    assert fresh["training"]["init"] is None
+    assert not torch.allclose(
+        load_weights(tmp_path / "fresh" / "model.pt").state_dict()["head.weight"], source.state_dict()["head.weight"]
+    )
+    resumed = train(TrainConfig(out=tmp_path / "ft", resume=True, **{**cfg, "epochs": 2, "init": None}), progress=None)
+    assert resumed["training"]["init"] == card["training"]["init"]  # the resumed run keeps the record
+
+
 def test_select_decisions_keeps_the_epoch_whose_opening_answers_fare_best(tmp_path):
     data = write_dataset(tmp_path / "d", states=12, calibration=CALIBRATION)
     card = train(
@@ -240,6 +263,12 @@ def test_a_few_epochs_beat_chance(data, tmp_path):
         ),
         (["train", "{data}", "--out", "{tmp}/m", "--select", "decisions"], "record no calibration"),
         (["train", "{data}", "--out", "{tmp}/m", "--input-size", "8x48"], "--input-size 8x48 is out of range; valid"),
+        (["train", "{data}", "--out", "{tmp}/m", "--init", "{tmp}/nomodel"], "--init: {tmp}/nomodel: no model there"),
+        (
+            ["train", "{data}", "--out", "{tmp}/m", "--init", "{trained}", "--width", "8"],
+            "the --init model has width 4",
+        ),
+        (["train", "{data}", "--out", "{trained}", "--init", "{trained}", "--resume"], "--init and --resume: give one"),
         (
             ["train", "{data}", "--out", "{trained}", "--resume", "--input-size", "32x24"],
             "--input-size [32, 24] (checkpoint: [64, 48])",
@@ -256,6 +285,7 @@ def test_bad_input_exits_2_with_one_line(args, message, data, trained, tmp_path,
     before = sorted(p.name for p in trained.iterdir())
     assert main([a.format(**fill) for a in args]) == 2
     err = capsys.readouterr().err.strip()
+    message = message.format(**fill)
     assert message in err and len(err.splitlines()) == 1 and err.startswith(f"autobag-bt {args[0]}: ")
     assert sorted(p.name for p in trained.iterdir()) == before and not (tmp_path / "m").exists()
 
