@@ -117,10 +117,9 @@ _non_negative_int, _positive_int = _int_at_least(0), _int_at_least(1)
 def _frame_size(text: str) -> tuple[int, int]:
     """An argparse type: ``WxH`` in whole pixels, as ``(W, H)`` (the range is checked by the command)."""
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
+        return opts.parse_size(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WxH in whole pixels, e.g. 320x240, got '{text}'") from None
-    return w, h
 
 
 def _positive_number(unit: str) -> Callable[[str], float]:

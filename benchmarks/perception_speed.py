@@ -44,6 +44,7 @@ from autobag_bt.perception.unet import (  # noqa: E402
     soft_dice_loss,
     to_input,
 )
+from autobag_bt.robot.options import parse_size  # noqa: E402
 from tests.perception.synthetic import write_dataset  # noqa: E402
 
 SIZE = (160, 120)
@@ -52,7 +53,7 @@ SIZE = (160, 120)
 def frame_size(text: str) -> tuple[int, int]:
     """``WxH`` as ``(W, H)``."""
     try:
-        w, h = (int(v) for v in text.lower().split("x"))
+        w, h = parse_size(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not WxH, e.g. 320x240") from None
     if not (16 <= w <= 1280 and 16 <= h <= 960):

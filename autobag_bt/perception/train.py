@@ -487,8 +487,9 @@ def train(
     s = plan.settings
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    arch = Architecture(width=s["width"], depth=s["depth"], input_size=plan.input_size)
-    if plan.init is not None:  # its normalisation too: the weights expect it
+    if plan.init is None:
+        arch = Architecture(width=s["width"], depth=s["depth"], input_size=plan.input_size)
+    else:  # the init model's normalisation too: its weights expect it
         arch = dataclasses.replace(plan.init.arch, input_size=plan.input_size)
     train_rgb, train_labels = _load_arrays(plan.data, plan.train, plan.input_size)
     val_rgb, val_labels = _load_arrays(plan.data, plan.val, plan.input_size)

@@ -102,6 +102,16 @@ def option(
     return dataclasses.field(default=default, default_factory=default_factory, metadata={_META: info})
 
 
+def parse_size(text: str) -> tuple[int, int]:
+    """``WxH`` (e.g. ``160x120``, any case, spaces allowed around the numbers) as ``(W, H)``.
+
+    Raises:
+        ValueError: If ``text`` is not two integers joined by ``x``.
+    """
+    w, h = (int(p.strip()) for p in text.lower().split("x"))
+    return w, h
+
+
 def _fields(cls: type) -> list[tuple[dataclasses.Field, OptionInfo, Any]]:
     hints = typing.get_type_hints(cls)
     return [(f, f.metadata[_META], hints[f.name]) for f in dataclasses.fields(cls) if _META in f.metadata]
@@ -161,11 +171,8 @@ def _convert(name: str, value: Any, tp: Any, info: OptionInfo) -> Any:
             raise OptionError(f"{want}{valid}, got {type(value).__name__} {value!r}")
         return value
     if typing.get_origin(base) is tuple:
-        parts: Any = value
-        if isinstance(value, str):
-            parts = value.lower().split("x")
         try:
-            w, h = (int(str(p).strip()) for p in parts)
+            w, h = parse_size(value) if isinstance(value, str) else (int(str(p).strip()) for p in value)
         except (TypeError, ValueError):
             raise OptionError(f"{want} as two integers, e.g. 160x120, got {value!r}") from None
         return (w, h)
